@@ -1,0 +1,222 @@
+"""IK-PI: differential inverse kinematics (mink + qpsolvers/daqp) driven by a Cartesian PI.
+
+Each control step the PI law turns the end-effector error ``e = p* - p`` into a desired
+Cartesian velocity ``u``; the IK finds joint velocities ``qdot`` solving
+
+    min ||J qdot - u||^2 + w_post ||q + qdot dt - q_home||^2
+    s.t. joint position and velocity limits, and  -sin(yaw) xdot + cos(yaw) ydot = 0,
+
+the last row being the base's non-holonomic (no side-slip) constraint, which mink lacks.
+
+* :class:`CentralizedIKPI` -- one whole-body IK on the global observation.
+* :class:`BaseIKPI` + :class:`ArmIKPI` -- the decentralized pair, each on its local set:
+  the base sees its pose, the end effector and the target, so it treats the arm as the rigid
+  lever ``r = p_ee - p_base`` it observes and steers ``p_ee`` in the plane through
+  ``d(p_ee)/dt = (cos yaw, sin yaw) v + omega * (-r_y, r_x)``; the arm sees only its joints,
+  the end effector and the target -- it does not know the base's yaw, so it works on the one
+  direction yaw does not rotate: the height ``z``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import mink
+import mujoco
+import numpy as np
+import qpsolvers
+
+from decentral.controllers.pi import CartesianPI
+from decentral.interface import Controller, Task
+from decentral.observability import Observation
+from decentral.robot import LIMITS, spec
+from decentral.robot import mujoco_model as mjm
+
+SOLVER = "daqp"
+
+
+class NonHolonomicConstraint(mink.Task):
+    """Equality ``-sin(yaw) xdot + cos(yaw) ydot = 0`` on the planar base's tangent space."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        super().__init__(cost=np.ones(1), gain=1.0)
+        self._x, self._y, self._yaw = (model.joint(n).dofadr[0] for n in spec.BASE_JOINTS)
+        self._yaw_q = model.joint("base_yaw").qposadr[0]
+        self._nv = model.nv
+
+    def compute_error(self, configuration: mink.Configuration) -> np.ndarray:
+        return np.zeros(1)
+
+    def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
+        yaw = configuration.q[self._yaw_q]
+        jac = np.zeros((1, self._nv))
+        jac[0, self._x], jac[0, self._y] = -np.sin(yaw), np.cos(yaw)
+        return jac
+
+
+class _MinkIK:
+    """mink problem on the shared MuJoCo model: EE position task, posture, limits."""
+
+    def __init__(self, position_cost, posture_cost: float, freeze_base: bool) -> None:
+        self.model = mjm.build_model()
+        self.configuration = mink.Configuration(self.model)
+        self.ee_task = mink.FrameTask(
+            mjm.EE_SITE, "site", position_cost=position_cost, orientation_cost=0.0
+        )
+        posture = np.full(self.model.nv, posture_cost)
+        posture[mjm.index("base_qvel")] = 0.0
+        self.posture_task = mink.PostureTask(self.model, cost=posture)
+        q_home = np.zeros(self.model.nq)
+        q_home[mjm.index("arm_qpos")] = spec.ARM_HOME
+        self.posture_task.set_target(q_home)
+        velocities = {j: LIMITS.arm_velocity[i] for i, j in enumerate(spec.ARM_JOINTS)}
+        velocities.update(
+            base_x=LIMITS.base_velocity[0],
+            base_y=LIMITS.base_velocity[0],
+            base_yaw=LIMITS.base_velocity[1],
+        )
+        self.limits = [mink.ConfigurationLimit(self.model), mink.VelocityLimit(self.model, velocities)]
+        if freeze_base:
+            base_dofs = [self.model.joint(n).dofadr[0] for n in spec.BASE_JOINTS]
+            self.constraints = [mink.DofFreezingTask(self.model, dof_indices=base_dofs)]
+        else:
+            self.constraints = [NonHolonomicConstraint(self.model)]
+        self._arm_q = mjm.index("arm_qpos")
+        self._base_q = mjm.index("base_qpos")
+        self.q = np.zeros(self.model.nq)
+
+    def solve(self, base_pose, arm_q, desired_velocity: np.ndarray, dt: float) -> np.ndarray:
+        """Tangent velocity (nv) that best moves the EE at ``desired_velocity`` [m/s]."""
+        self.q[self._base_q] = base_pose
+        self.q[self._arm_q] = arm_q
+        self.configuration.update(self.q)
+        ee = self.configuration.get_transform_frame_to_world(mjm.EE_SITE, "site")
+        goal = mink.SE3.from_rotation_and_translation(
+            ee.rotation(), ee.translation() + desired_velocity * dt
+        )
+        self.ee_task.set_target(goal)
+        return mink.solve_ik(
+            self.configuration,
+            [self.ee_task, self.posture_task],
+            dt,
+            SOLVER,
+            damping=1e-6,
+            limits=self.limits,
+            constraints=self.constraints,
+        )
+
+
+class CentralizedIKPI(Controller):
+    """Whole-body IK-PI on the global observation, driving base and arm."""
+
+    agents = ("base", "arm")
+    observation_set = "global"
+    name = "ikpi-centralized"
+
+    def __init__(self, kp: float = 1.5, ki: float = 0.5, posture_cost: float = 1e-2) -> None:
+        self.pi = CartesianPI(kp=kp, ki=ki)
+        self.ik = _MinkIK(position_cost=1.0, posture_cost=posture_cost, freeze_base=False)
+        self._base_v = mjm.index("base_qvel")
+        self._arm_v = mjm.index("arm_qvel")
+        self.failures = 0
+
+    def reset(self, task: Task) -> None:
+        self.dt = task.control_dt
+        self.pi.reset()
+        self.failures = 0
+
+    def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
+        o = obs["base"]
+        pose = o["base_pose"]
+        u = self.pi(o["target"] - o["ee_pos"], self.dt)
+        try:
+            qdot = self.ik.solve(pose, o["arm_q"], u, self.dt)
+        except mink.NoSolutionFound:
+            self.failures += 1
+            return {"base": np.zeros(2), "arm": np.zeros(7)}
+        vx, vy, omega = qdot[self._base_v]
+        v = np.cos(pose[2]) * vx + np.sin(pose[2]) * vy
+        return {"base": np.array([v, omega]), "arm": qdot[self._arm_v]}
+
+    def status(self) -> dict[str, float]:
+        return {"ik_failures": self.failures}
+
+
+class BaseIKPI(Controller):
+    """The base agent: steers the observed end effector in the plane with ``(v, omega)``.
+
+    QP: ``min ||J w - u_xy||^2 + damping ||w||^2`` over ``w = (v, omega)`` within the
+    Husky's velocity box, ``J = [[cos yaw, -r_y], [sin yaw, r_x]]`` (solved with daqp).
+    """
+
+    agents = ("base",)
+    observation_set = "local"
+    name = "ikpi-base"
+
+    def __init__(self, kp: float = 1.5, ki: float = 0.5, damping: float = 1e-4) -> None:
+        self.pi = CartesianPI(kp=kp, ki=ki)
+        self.damping = damping
+        self.failures = 0
+
+    def reset(self, task: Task) -> None:
+        self.dt = task.control_dt
+        self.pi.reset(2)
+        self.failures = 0
+
+    def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
+        o = obs["base"]
+        x, y, yaw = o["base_pose"]
+        ee, target = o["ee_pos"], o["target"]
+        u = self.pi((target - ee)[:2], self.dt)
+        rx, ry = ee[0] - x, ee[1] - y
+        jac = np.array([[np.cos(yaw), -ry], [np.sin(yaw), rx]])
+        hessian = jac.T @ jac + self.damping * np.eye(2)
+        gradient = -jac.T @ u
+        bound = LIMITS.base_velocity
+        w = qpsolvers.solve_qp(hessian, gradient, lb=-bound, ub=bound, solver=SOLVER)
+        if w is None:
+            self.failures += 1
+            w = np.zeros(2)
+        return {"base": w}
+
+    def status(self) -> dict[str, float]:
+        return {"qp_failures": self.failures}
+
+
+class ArmIKPI(Controller):
+    """The arm agent: moves the end-effector height to the target's with mink (base frozen)."""
+
+    agents = ("arm",)
+    observation_set = "local"
+    name = "ikpi-arm"
+
+    def __init__(self, kp: float = 1.5, ki: float = 0.5, posture_cost: float = 1e-2) -> None:
+        self.pi = CartesianPI(kp=kp, ki=ki)
+        self.ik = _MinkIK(position_cost=[0.0, 0.0, 1.0], posture_cost=posture_cost, freeze_base=True)
+        self._arm_v = mjm.index("arm_qvel")
+        self.failures = 0
+
+    def reset(self, task: Task) -> None:
+        self.dt = task.control_dt
+        self.pi.reset()
+        self.failures = 0
+
+    def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
+        o = obs["arm"]
+        error = o["target"] - o["ee_pos"]
+        u = np.array([0.0, 0.0, self.pi(error * [0, 0, 1], self.dt)[2]])
+        try:
+            # yaw is unknown to the arm; z does not depend on it, so any base pose will do
+            qdot = self.ik.solve(np.zeros(3), o["arm_q"], u, self.dt)
+        except mink.NoSolutionFound:
+            self.failures += 1
+            return {"arm": np.zeros(7)}
+        return {"arm": qdot[self._arm_v]}
+
+    def status(self) -> dict[str, float]:
+        return {"ik_failures": self.failures}
+
+
+def decentralized_ikpi() -> list[Controller]:
+    """The decentralized IK-PI pair: :class:`BaseIKPI` + :class:`ArmIKPI`."""
+    return [BaseIKPI(), ArmIKPI()]

@@ -1,0 +1,77 @@
+"""decentral: centralized versus decentralized control of a Husky + Panda mobile manipulator.
+
+The core (this package) knows no specific controller: controllers plug in through the
+``decentral.controllers`` entry points, the built-in ones included.
+"""
+
+from decentral.agents import AGENT_NAMES, AGENTS, Agent
+from decentral.api import resolve_controllers, run, sweep
+from decentral.conditions import CONDITIONS, Condition, get_condition, register_condition
+from decentral.errors import (
+    CheckpointError,
+    ConfigError,
+    ControllerError,
+    DecentralError,
+    ModelError,
+    ObservationError,
+    ScenarioError,
+    SimulationError,
+    UnknownNameError,
+)
+from decentral.interface import Controller, Task, Team
+from decentral.metrics import summarize
+from decentral.observability import (
+    OBSERVATION_SETS,
+    SIGNALS,
+    Observation,
+    ObservationSet,
+    get_observation_set,
+    register_observation_set,
+)
+from decentral.registry import available_controllers, build_team
+from decentral.runner import EpisodeResult, run_episode
+from decentral.scenario import Scenario, load_scenario
+from decentral.targets import TARGETS
+from decentral.world import World
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AGENTS",
+    "AGENT_NAMES",
+    "CONDITIONS",
+    "OBSERVATION_SETS",
+    "SIGNALS",
+    "TARGETS",
+    "Agent",
+    "CheckpointError",
+    "Condition",
+    "ConfigError",
+    "Controller",
+    "ControllerError",
+    "DecentralError",
+    "EpisodeResult",
+    "ModelError",
+    "Observation",
+    "ObservationError",
+    "ObservationSet",
+    "Scenario",
+    "ScenarioError",
+    "SimulationError",
+    "Task",
+    "Team",
+    "UnknownNameError",
+    "World",
+    "available_controllers",
+    "build_team",
+    "get_condition",
+    "get_observation_set",
+    "load_scenario",
+    "register_condition",
+    "register_observation_set",
+    "resolve_controllers",
+    "run",
+    "run_episode",
+    "summarize",
+    "sweep",
+]

@@ -1,0 +1,184 @@
+"""Fault injection as data: a condition is a named tuple of composable faults.
+
+Each fault may change the initial state, drop or alter an agent's commands, corrupt the
+signals controllers see, or push the robot. Compose conditions with ``+``::
+
+    get_condition("disabled_arm+sensor_noise")
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from decentral.agents import AGENT_NAMES
+from decentral.errors import ConfigError, UnknownNameError
+from decentral.robot import LIMITS, spec
+
+
+@dataclass
+class InitialState:
+    base_pose: np.ndarray
+    arm_q: np.ndarray
+
+
+class Fault:
+    """A fault's hooks; each defaults to doing nothing."""
+
+    #: agents whose commands are dropped (they hold still)
+    disabled_agents: frozenset[str] = frozenset()
+    #: arm joints (0-based) held at their initial value
+    locked_arm_joints: frozenset[int] = frozenset()
+
+    def initial_state(self, state: InitialState, rng: np.random.Generator) -> InitialState:
+        return state
+
+    def observe(self, signals: dict[str, np.ndarray], rng: np.random.Generator) -> None:
+        """Edit ``signals`` in place (what controllers see, not what the metrics see)."""
+
+    def external_force(self, time: float) -> np.ndarray | None:
+        """World-frame force [N] on the base at ``time``, or None."""
+        return None
+
+
+@dataclass(frozen=True)
+class DisableAgent(Fault):
+    """The agent's commands are dropped: its joints hold their current pose."""
+
+    agent: str
+
+    def __post_init__(self) -> None:
+        if self.agent not in AGENT_NAMES:
+            raise UnknownNameError("agent", self.agent, AGENT_NAMES)
+
+    @property
+    def disabled_agents(self) -> frozenset[str]:  # type: ignore[override]
+        return frozenset({self.agent})
+
+
+@dataclass(frozen=True)
+class PerturbArmStart(Fault):
+    """Arm joints start at home + ``magnitude * u``, ``u ~ U[-1, 1]^7`` (seeded), in limits."""
+
+    magnitude: float = 0.5  # rad
+
+    def initial_state(self, state: InitialState, rng: np.random.Generator) -> InitialState:
+        offset = self.magnitude * rng.uniform(-1.0, 1.0, size=state.arm_q.shape)
+        return InitialState(state.base_pose, LIMITS.clip_arm_position(state.arm_q + offset))
+
+
+@dataclass(frozen=True)
+class LockJoint(Fault):
+    """One arm joint (0-based index) is stuck at its initial angle."""
+
+    joint: int
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.joint < len(spec.ARM_JOINTS):
+            raise ConfigError(f"LockJoint index {self.joint} out of range; accepted: 0..6")
+
+    @property
+    def locked_arm_joints(self) -> frozenset[int]:  # type: ignore[override]
+        return frozenset({self.joint})
+
+
+@dataclass(frozen=True)
+class SensorNoise(Fault):
+    """Gaussian noise of ``std`` on the named signals every control step."""
+
+    std: float = 0.01
+    signals: tuple[str, ...] = ("base_pose", "ee_pos", "arm_q")
+
+    def observe(self, signals: dict[str, np.ndarray], rng: np.random.Generator) -> None:
+        for name in self.signals:
+            signals[name] = signals[name] + rng.normal(0.0, self.std, signals[name].shape)
+
+
+@dataclass(frozen=True)
+class Push(Fault):
+    """A constant world-frame force on the base during ``[start, start + duration)``."""
+
+    force: tuple[float, float, float] = (0.0, 150.0, 0.0)
+    start: float = 5.0
+    duration: float = 0.5
+
+    def external_force(self, time: float) -> np.ndarray | None:
+        if self.start <= time < self.start + self.duration:
+            return np.asarray(self.force, dtype=float)
+        return None
+
+
+@dataclass(frozen=True)
+class Condition:
+    name: str
+    faults: tuple[Fault, ...] = ()
+    description: str = ""
+
+    @property
+    def disabled_agents(self) -> frozenset[str]:
+        return frozenset().union(*(f.disabled_agents for f in self.faults))
+
+    @property
+    def locked_arm_joints(self) -> frozenset[int]:
+        return frozenset().union(*(f.locked_arm_joints for f in self.faults))
+
+    def __add__(self, other: Condition) -> Condition:
+        return Condition(
+            f"{self.name}+{other.name}", self.faults + other.faults, "; ".join(
+                d for d in (self.description, other.description) if d
+            )
+        )
+
+
+CONDITIONS: dict[str, Condition] = {}
+
+
+def register_condition(condition: Condition) -> Condition:
+    CONDITIONS[condition.name] = condition
+    return condition
+
+
+def get_condition(name: str | Condition) -> Condition:
+    """A registered condition by name; ``a+b`` composes registered conditions."""
+    if isinstance(name, Condition):
+        return name
+    parts = [p.strip() for p in str(name).split("+")]
+    unknown = [p for p in parts if p not in CONDITIONS]
+    if unknown:
+        raise UnknownNameError("condition", unknown[0], list(CONDITIONS))
+    condition = CONDITIONS[parts[0]]
+    for part in parts[1:]:
+        condition = condition + CONDITIONS[part]
+    return condition
+
+
+_builtin: Mapping[str, tuple[tuple[Fault, ...], str]] = {
+    "nominal": ((), "everything works"),
+    "disabled_arm": ((DisableAgent("arm"),), "the arm's commands are dropped; it holds still"),
+    "perturbed_start": (
+        (DisableAgent("arm"), PerturbArmStart(0.5)),
+        "arm disabled, its start moved from home by U[-0.5, 0.5] rad per joint (seeded)",
+    ),
+    "disabled_base": ((DisableAgent("base"),), "the base's commands are dropped"),
+    "locked_elbow": ((LockJoint(3),), "arm joint 4 (elbow) stuck at its start angle"),
+    "sensor_noise": ((SensorNoise(0.01),), "N(0, 0.01) on base pose, end effector, joints"),
+    "push": ((Push(),), "150 N sideways push on the base at t = 5 s for 0.5 s"),
+}
+for _name, (_faults, _text) in _builtin.items():
+    register_condition(Condition(_name, _faults, _text))
+
+__all__ = [
+    "CONDITIONS",
+    "Condition",
+    "DisableAgent",
+    "Fault",
+    "InitialState",
+    "LockJoint",
+    "PerturbArmStart",
+    "Push",
+    "SensorNoise",
+    "get_condition",
+    "register_condition",
+]

@@ -1,0 +1,166 @@
+"""The one controller interface, and how controllers are composed into a team.
+
+A controller declares the agents it drives and the observation set it needs. Each control
+step it receives, for every agent it drives, an :class:`~decentral.observability.Observation`
+restricted to that set, and returns one command array per driven agent::
+
+    class MyController(Controller):
+        agents = ("base",)
+        observation_set = "local"
+
+        def act(self, obs):
+            return {"base": np.array([0.2, 0.0])}   # (v [m/s], omega [rad/s])
+
+Centralized = one controller driving every agent. Decentralized = one controller per agent,
+composed by :class:`Team`; controllers from different families mix freely.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from decentral.agents import AGENT_NAMES, AGENTS
+from decentral.errors import ConfigError, ControllerError, DecentralError
+from decentral.observability import Observation, get_observation_set
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a controller is told at reset: the target and the timing, never the fault."""
+
+    target: np.ndarray
+    control_dt: float
+    duration: float
+    seed: int = 0
+
+
+class Controller(abc.ABC):
+    """Base class for controllers (duck-typed objects with the same members work too)."""
+
+    #: agents this controller drives, e.g. ``("base", "arm")`` or ``("arm",)``
+    agents: tuple[str, ...] = AGENT_NAMES
+    #: name of the observation set it needs (``"global"``, ``"local"`` or a registered one)
+    observation_set: str = "global"
+
+    def reset(self, task: Task) -> None:  # noqa: B027 - optional hook
+        """Start a new episode."""
+
+    @abc.abstractmethod
+    def act(self, obs: Mapping[str, Observation]) -> Mapping[str, np.ndarray]:
+        """Map per-agent observations to per-agent commands."""
+
+    def status(self) -> Mapping[str, float]:
+        """Numbers worth tracing after each step (solver status, fallbacks, ...)."""
+        return {}
+
+
+def controller_label(controller: Any) -> str:
+    return getattr(controller, "name", None) or type(controller).__name__
+
+
+class Team:
+    """Controllers that together drive every agent exactly once."""
+
+    def __init__(self, controllers: Sequence[Any], name: str | None = None) -> None:
+        if not controllers:
+            raise ConfigError("a team needs at least one controller")
+        owner: dict[str, str] = {}
+        self._members: list[tuple[Any, list[tuple[str, Any]]]] = []
+        for controller in controllers:
+            label = controller_label(controller)
+            agents = tuple(getattr(controller, "agents", ()))
+            if not agents or not callable(getattr(controller, "act", None)):
+                raise ConfigError(
+                    f"{label} is not a controller: it needs an 'agents' tuple and an act() method"
+                )
+            obs_set = get_observation_set(getattr(controller, "observation_set", "global"))
+            for agent in agents:
+                if agent not in AGENTS:
+                    raise ConfigError(
+                        f"{label} drives unknown agent {agent!r}; agents: {', '.join(AGENT_NAMES)}"
+                    )
+                if agent in owner:
+                    raise ConfigError(f"agent {agent!r} is driven by both {owner[agent]} and {label}")
+                owner[agent] = label
+                obs_set.of(agent)  # fails early if the set does not cover the agent
+            self._members.append((controller, [(a, obs_set) for a in agents]))
+        missing = [a for a in AGENT_NAMES if a not in owner]
+        if missing:
+            raise ConfigError(
+                f"no controller drives {', '.join(missing)}; give one controller per agent "
+                "or one that drives all"
+            )
+        self.controllers = [c for c, _ in self._members]
+        self.name = name or "+".join(controller_label(c) for c in self.controllers)
+        self.owner = owner
+
+    @property
+    def centralized(self) -> bool:
+        return len(self.controllers) == 1
+
+    def reset(self, task: Task) -> None:
+        for controller in self.controllers:
+            if hasattr(controller, "reset"):
+                self._guard(controller, controller.reset, task)
+
+    def act(self, signals: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        commands: dict[str, np.ndarray] = {}
+        for controller, views in self._members:
+            obs = {agent: Observation(signals, obs_set, agent) for agent, obs_set in views}
+            out = self._guard(controller, controller.act, obs)
+            label = controller_label(controller)
+            if not isinstance(out, Mapping):
+                raise ControllerError(
+                    f"{label}.act returned {type(out).__name__}; expected a dict agent -> array"
+                )
+            for agent, _ in views:
+                if agent not in out:
+                    raise ControllerError(
+                        f"{label}.act returned no command for agent {agent!r}; got: "
+                        f"{', '.join(map(str, out)) or 'nothing'}"
+                    )
+                commands[agent] = _checked(label, agent, out[agent])
+        return commands
+
+    def status(self) -> dict[str, float]:
+        merged: dict[str, float] = {}
+        for controller in self.controllers:
+            prefix = "" if self.centralized else f"{controller_label(controller)}."
+            for key, value in (getattr(controller, "status", dict)() or {}).items():
+                merged[prefix + key] = float(value)
+        return merged
+
+    @staticmethod
+    def _guard(controller: Any, method, *args):
+        try:
+            return method(*args)
+        except DecentralError:
+            raise
+        except Exception as exc:  # a user's controller may raise anything
+            raise ControllerError(
+                f"{controller_label(controller)}.{method.__name__} raised "
+                f"{type(exc).__name__}: {exc}"
+            ) from exc
+
+
+def _checked(label: str, agent: str, value: Any) -> np.ndarray:
+    size = AGENTS[agent].command_size
+    try:
+        command = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ControllerError(
+            f"{label} returned a non-numeric command for {agent!r}; expected {size} floats"
+        ) from None
+    if command.shape != (size,):
+        raise ControllerError(
+            f"{label} returned shape {command.shape} for agent {agent!r}; expected ({size},) "
+            f"= {', '.join(AGENTS[agent].commands)}"
+        )
+    if not np.all(np.isfinite(command)):
+        raise ControllerError(f"{label} returned a non-finite command for {agent!r}: {command}")
+    return command

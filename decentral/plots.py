@@ -1,0 +1,36 @@
+"""Distance-to-target plots (matplotlib, headless)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plot_distance(
+    series: Sequence[tuple[str, np.ndarray, np.ndarray]],
+    path: str | Path,
+    title: str = "",
+    optimum: float | None = None,
+) -> Path:
+    """Plot ``(label, time, distance)`` curves; dashed line at the geometric optimum."""
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
+    for label, time, distance in series:
+        ax.plot(time, distance, label=label)
+    if optimum is not None:
+        ax.axhline(optimum, ls="--", c="k", lw=0.8, label="geometric optimum")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("distance to target [m]")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -1,0 +1,59 @@
+"""The one source of every robot constant: geometry, mount, home pose and limits.
+
+Husky A200 dimensions come from Clearpath's public ``husky_description``; the Panda's
+joint limits are read from example-robot-data's URDF (see :mod:`decentral.robot.panda`),
+never typed in twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# --- Husky A200 base (metres, kilograms) -------------------------------------------------
+CHASSIS_SIZE = (0.9874, 0.5709, 0.2475)
+CHASSIS_MASS = 46.0
+WHEELBASE = 0.512
+TRACK = 0.5708
+WHEEL_RADIUS = 0.1651
+WHEEL_WIDTH = 0.1143
+WHEEL_MASS = 2.637
+# ``base_link`` sits at wheel-axle height above the ground (``base_footprint``).
+BASE_LINK_HEIGHT = WHEEL_RADIUS
+
+# --- Panda mount on the Husky (Clearpath husky_manipulation), from base_link -------------
+ARM_MOUNT_XYZ = (0.389, 0.0, 0.231)
+
+# --- Names in the composed model ---------------------------------------------------------
+ROOT_LINK = "base_footprint"
+BASE_LINK = "base_link"
+ARM_ROOT_LINK = "panda_link0"
+EE_FRAME = "panda_hand_tcp"
+ARM_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+# MuJoCo's planar base: two slides and a yaw hinge on base_link.
+BASE_JOINTS = ("base_x", "base_y", "base_yaw")
+
+# --- Home pose: the paper's nominal arm configuration q_n ------------------------------
+ARM_HOME = np.array([0.0, 0.0, 0.0, -1.5, 0.0, 2.0, 0.0])
+
+
+@dataclass(frozen=True)
+class BaseLimits:
+    """Differential-drive limits of the Husky A200 (unicycle commands ``(v, omega)``)."""
+
+    max_linear_velocity: float = 1.0  # m/s
+    max_angular_velocity: float = 2.0  # rad/s
+    max_linear_acceleration: float = 3.0  # m/s^2
+    max_angular_acceleration: float = 6.0  # rad/s^2
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return np.array([self.max_linear_velocity, self.max_angular_velocity])
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        return np.array([self.max_linear_acceleration, self.max_angular_acceleration])
+
+
+BASE_LIMITS = BaseLimits()

@@ -1,0 +1,118 @@
+"""One episode: a team of controllers in a world under a condition, traced and scored."""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from decentral.conditions import Condition, get_condition
+from decentral.errors import ConfigError, ControllerError, DecentralError, SimulationError
+from decentral.interface import Task, Team
+from decentral.metrics import DEFAULT_SUCCESS_TOL, episode_metrics
+from decentral.optimum import geometric_optimum
+from decentral.trace import Trace
+from decentral.world import DEFAULT_CONTROL_DT, DEFAULT_DURATION, World
+
+
+@dataclass
+class EpisodeResult:
+    """Everything one episode produced. ``status`` is ``"ok"`` or ``"failed"``."""
+
+    controller: str
+    condition: str
+    target: list[float]
+    seed: int
+    status: str
+    reason: str
+    metrics: dict[str, Any]
+    initial_arm_q: list[float]
+    controller_stats: dict[str, float] = field(default_factory=dict)
+    #: wall-clock figures, kept apart from the (deterministic) results
+    timing: dict[str, float] = field(default_factory=dict)
+    trace: Trace | None = field(default=None, repr=False)
+
+    def to_dict(self, with_distance: bool = True) -> dict[str, Any]:
+        data = asdict(self)
+        data.pop("trace")
+        if with_distance and self.trace is not None:
+            data["time"] = self.trace.time.tolist()
+            data["distance"] = self.trace.distance.tolist()
+        return data
+
+
+def check_target(target: Any) -> np.ndarray:
+    try:
+        value = np.asarray(target, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"target {target!r} is not numeric; expected three floats x, y, z") from None
+    if value.shape != (3,):
+        raise ConfigError(f"target has shape {value.shape}; expected three floats x, y, z")
+    if not np.all(np.isfinite(value)):
+        raise ConfigError(f"target {value.tolist()} is not finite; expected three finite floats")
+    return value
+
+
+def run_episode(
+    team: Team,
+    target: Any,
+    condition: str | Condition = "nominal",
+    seed: int = 0,
+    duration: float = DEFAULT_DURATION,
+    control_dt: float = DEFAULT_CONTROL_DT,
+    success_tol: float = DEFAULT_SUCCESS_TOL,
+    world: World | None = None,
+) -> EpisodeResult:
+    """Run one episode. Controller and simulation failures end it early as ``"failed"``
+    with the reason; what was traced until then is kept."""
+    target = check_target(target)
+    condition = get_condition(condition)
+    if duration <= 0:
+        raise ConfigError(f"duration {duration} must be > 0 seconds")
+    world = world or World(condition, control_dt)
+    steps = int(round(duration / world.control_dt))
+    trace = Trace.allocate(steps)
+    started = _time.perf_counter()
+    signals = world.reset(target, seed)
+    trace.record_state(0, 0.0, world.last_true)
+    status, reason = "ok", ""
+    try:
+        team.reset(Task(target.copy(), world.control_dt, duration, seed))
+        for k in range(steps):
+            t0 = _time.perf_counter()
+            commands = team.act(signals)
+            elapsed = _time.perf_counter() - t0
+            signals = world.step(commands)
+            trace.record_commands(k, commands, world.applied, elapsed, team.status())
+            trace.record_state(k + 1, world.time, world.last_true)
+    except (ControllerError, SimulationError) as exc:
+        status, reason = "failed", str(exc)
+    except DecentralError as exc:
+        status, reason = "failed", f"{type(exc).__name__}: {exc}"
+    trace = trace.trimmed()
+    optimum = geometric_optimum(target, condition, world.initial)
+    metrics = episode_metrics(trace.time, trace.distance, optimum, success_tol)
+    if status != "ok":
+        metrics["success"] = metrics["reached_optimum"] = False
+    stats = {f"{key}_sum": float(np.nansum(column)) for key, column in trace.status.items()}
+    has_steps = trace.length > 1
+    timing = {
+        "wall_time": _time.perf_counter() - started,
+        "controller_time_mean": float(np.nanmean(trace.controller_time)) if has_steps else 0.0,
+        "controller_time_max": float(np.nanmax(trace.controller_time)) if has_steps else 0.0,
+    }
+    return EpisodeResult(
+        controller=team.name,
+        condition=condition.name,
+        target=target.tolist(),
+        seed=int(seed),
+        status=status,
+        reason=reason,
+        metrics=metrics,
+        initial_arm_q=world.initial.arm_q.tolist(),
+        controller_stats=stats,
+        timing=timing,
+        trace=trace,
+    )

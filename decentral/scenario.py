@@ -1,0 +1,237 @@
+"""Scenario files: targets, conditions, repetitions, jitter and seeds, as TOML.
+
+A scenario is found by name in :mod:`decentral.scenarios` (``paper``, ``quick``, ...) or
+by path. Every field is checked; errors name the file and the field::
+
+    name = "paper"
+    controllers = ["*"]            # "*" = every registered controller
+    conditions = ["nominal", "disabled_arm", "perturbed_start"]
+    targets = ["p1", "p2", "p3"]   # or {label = [x, y, z]} tables
+    repetitions = 10
+    jitter = 0.5                   # side of the uniform box around each target [m]
+    seed = 0
+    duration = 40.0
+    control_dt = 0.05
+    success_tol = 0.03
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from decentral.conditions import get_condition
+from decentral.errors import ConfigError, ScenarioError, UnknownNameError
+from decentral.metrics import DEFAULT_SUCCESS_TOL
+from decentral.targets import TARGETS
+from decentral.world import DEFAULT_CONTROL_DT, DEFAULT_DURATION
+
+_FIELDS: dict[str, tuple[type | tuple[type, ...], Any]] = {
+    "name": (str, None),
+    "description": (str, ""),
+    "controllers": (list, ["*"]),
+    "conditions": (list, ["nominal"]),
+    "targets": ((list, dict), ["p1", "p2", "p3"]),
+    "repetitions": (int, 1),
+    "jitter": ((int, float), 0.0),
+    "seed": (int, 0),
+    "duration": ((int, float), DEFAULT_DURATION),
+    "control_dt": ((int, float), DEFAULT_CONTROL_DT),
+    "success_tol": ((int, float), DEFAULT_SUCCESS_TOL),
+}
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode of a sweep; ``key`` identifies it for resuming."""
+
+    controller: str
+    condition: str
+    target_label: str
+    target: tuple[float, float, float]
+    repetition: int
+    seed: int
+    duration: float
+    control_dt: float
+    success_tol: float
+
+    @property
+    def key(self) -> str:
+        text = repr(
+            (self.controller, self.condition, self.target_label, self.target, self.repetition,
+             self.seed, self.duration, self.control_dt, self.success_tol)
+        )
+        slug = f"{self.controller}__{self.condition}__{self.target_label}__r{self.repetition}"
+        slug = "".join(c if c.isalnum() or c in "-_." else "-" for c in slug)
+        return f"{slug}__{hashlib.sha1(text.encode()).hexdigest()[:10]}"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str = ""
+    controllers: tuple[str, ...] = ("*",)
+    conditions: tuple[str, ...] = ("nominal",)
+    targets: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    repetitions: int = 1
+    jitter: float = 0.0
+    seed: int = 0
+    duration: float = DEFAULT_DURATION
+    control_dt: float = DEFAULT_CONTROL_DT
+    success_tol: float = DEFAULT_SUCCESS_TOL
+    source: str = ""
+
+    def jittered_target(self, label: str, repetition: int) -> tuple[float, float, float]:
+        """Target ``label`` moved uniformly in a ``jitter``-sided box; the same for every
+        controller and condition (seeded by scenario seed, target label and repetition)."""
+        base = np.asarray(self.targets[label])
+        if self.jitter == 0:
+            return tuple(float(v) for v in base)
+        rng = np.random.default_rng([self.seed, _stable(label), repetition])
+        moved = base + rng.uniform(-self.jitter / 2, self.jitter / 2, 3)
+        return tuple(float(v) for v in moved)
+
+    def episode_seed(self, label: str, repetition: int) -> int:
+        return int(np.random.SeedSequence([self.seed, _stable(label), repetition]).generate_state(1)[0])
+
+    def episodes(self, controllers: list[str] | None = None) -> list[EpisodeSpec]:
+        names = list(controllers or self.controllers)
+        return [
+            EpisodeSpec(
+                controller=c,
+                condition=cond,
+                target_label=label,
+                target=self.jittered_target(label, rep),
+                repetition=rep,
+                seed=self.episode_seed(label, rep),
+                duration=self.duration,
+                control_dt=self.control_dt,
+                success_tol=self.success_tol,
+            )
+            for c in names
+            for cond in self.conditions
+            for label in self.targets
+            for rep in range(self.repetitions)
+        ]
+
+
+def _stable(text: str) -> int:
+    return int(hashlib.sha1(text.encode()).hexdigest()[:8], 16)
+
+
+def available_scenarios() -> list[str]:
+    folder = resources.files("decentral.scenarios")
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A scenario by registered name or by file path."""
+    text = str(name_or_path)
+    path = Path(text)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ScenarioError(f"scenario file {text!r} does not exist")
+        return parse_scenario(path.read_text(), source=str(path))
+    if text in available_scenarios():
+        resource = resources.files("decentral.scenarios") / f"{text}.toml"
+        return parse_scenario(resource.read_text(), source=f"scenarios/{text}.toml")
+    raise UnknownNameError("scenario", text, [*available_scenarios(), "path/to/file.toml"])
+
+
+def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+    """Parse and check scenario TOML; errors name ``source`` and the field."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    unknown = sorted(set(raw) - set(_FIELDS))
+    if unknown:
+        raise ScenarioError(f"{source}: unknown field {unknown[0]!r}; accepted: {', '.join(_FIELDS)}")
+    values: dict[str, Any] = {}
+    for key, (kind, default) in _FIELDS.items():
+        if key not in raw:
+            if default is None:
+                raise ScenarioError(f"{source}: missing required field {key!r}")
+            values[key] = default
+            continue
+        value = raw[key]
+        if isinstance(value, bool) or not isinstance(value, kind):
+            names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+            raise ScenarioError(f"{source}: field {key!r} must be {names}, got {value!r}")
+        values[key] = value
+    values["targets"] = _targets(values["targets"], source)
+    _check_ranges(values, source)
+    for name in values["conditions"]:
+        try:
+            get_condition(name)
+        except UnknownNameError as exc:
+            raise ScenarioError(f"{source}: field 'conditions': {exc}") from None
+    for name in values["controllers"]:
+        if not isinstance(name, str) or not name:
+            raise ScenarioError(f"{source}: field 'controllers' must list names, got {name!r}")
+    return Scenario(
+        name=values["name"],
+        description=values["description"],
+        controllers=tuple(values["controllers"]),
+        conditions=tuple(values["conditions"]),
+        targets=values["targets"],
+        repetitions=values["repetitions"],
+        jitter=float(values["jitter"]),
+        seed=values["seed"],
+        duration=float(values["duration"]),
+        control_dt=float(values["control_dt"]),
+        success_tol=float(values["success_tol"]),
+        source=source,
+    )
+
+
+def _targets(value: Any, source: str) -> dict[str, tuple[float, float, float]]:
+    items = value.items() if isinstance(value, dict) else [(v, None) for v in value]
+    out: dict[str, tuple[float, float, float]] = {}
+    for label, xyz in items:
+        if xyz is None:
+            if not isinstance(label, str) or label not in TARGETS:
+                raise ScenarioError(
+                    f"{source}: field 'targets': unknown target {label!r}; accepted: "
+                    f"{', '.join(TARGETS)} or a table label = [x, y, z]"
+                )
+            xyz = TARGETS[label]
+        if (
+            not isinstance(xyz, (list, tuple))
+            or len(xyz) != 3
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in xyz)
+            or not all(math.isfinite(v) for v in xyz)
+        ):
+            raise ScenarioError(f"{source}: field 'targets.{label}' must be 3 finite numbers, got {xyz!r}")
+        out[str(label)] = tuple(float(v) for v in xyz)
+    if not out:
+        raise ScenarioError(f"{source}: field 'targets' is empty; give at least one target")
+    return out
+
+
+def _check_ranges(values: dict[str, Any], source: str) -> None:
+    checks = {
+        "repetitions": (values["repetitions"] >= 1, ">= 1"),
+        "jitter": (0 <= values["jitter"] <= 10, "between 0 and 10 m"),
+        "duration": (0 < values["duration"] <= 3600, "in (0, 3600] s"),
+        "control_dt": (0.005 <= values["control_dt"] <= 1.0, "in [0.005, 1] s"),
+        "success_tol": (0 < values["success_tol"] <= 1.0, "in (0, 1] m"),
+        "seed": (values["seed"] >= 0, ">= 0"),
+    }
+    for key, (ok, accepted) in checks.items():
+        if not ok or (isinstance(values[key], float) and not math.isfinite(values[key])):
+            raise ScenarioError(f"{source}: field {key!r} = {values[key]!r} out of range; accepted: {accepted}")
+    if not values["conditions"]:
+        raise ScenarioError(f"{source}: field 'conditions' is empty")
+    if not values["controllers"]:
+        raise ScenarioError(f"{source}: field 'controllers' is empty")
+
+
+__all__ = ["ConfigError", "EpisodeSpec", "Scenario", "available_scenarios", "load_scenario"]
