@@ -119,6 +119,7 @@ class CentralizedIKPI(Controller):
         self._base_v = mjm.index("base_qvel")
         self._arm_v = mjm.index("arm_qvel")
         self.failures = 0
+        self.dt = 0.05  # until reset() gives the task's control period
 
     def reset(self, task: Task) -> None:
         self.dt = task.control_dt
@@ -157,6 +158,7 @@ class BaseIKPI(Controller):
         self.pi = CartesianPI(kp=kp, ki=ki)
         self.damping = damping
         self.failures = 0
+        self.dt = 0.05  # until reset() gives the task's control period
 
     def reset(self, task: Task) -> None:
         self.dt = task.control_dt
@@ -195,6 +197,7 @@ class ArmIKPI(Controller):
         self.ik = _MinkIK(position_cost=[0.0, 0.0, 1.0], posture_cost=posture_cost, freeze_base=True)
         self._arm_v = mjm.index("arm_qvel")
         self.failures = 0
+        self.dt = 0.05  # until reset() gives the task's control period
 
     def reset(self, task: Task) -> None:
         self.dt = task.control_dt

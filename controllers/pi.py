@@ -23,6 +23,8 @@ class CartesianPI:
         self.integral = np.zeros(size)
 
     def __call__(self, error: np.ndarray, dt: float) -> np.ndarray:
+        if self.integral.shape != error.shape:
+            self.integral = np.zeros_like(error)
         if np.linalg.norm(error) < self.integrate_within:
             self.integral = np.clip(self.integral + error * dt, -self.i_max, self.i_max)
         return self.kp * error + self.ki * self.integral

@@ -60,6 +60,7 @@ def sweep(
     out: str | Path | None = None,
     workers: int = 1,
     progress: Progress | None = None,
+    backend: str = "local",
 ) -> list[dict[str, Any]]:
     """Run a scenario (by name, path or object); rows as plain dicts (see sweep module)."""
     scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
@@ -68,7 +69,9 @@ def sweep(
     if conditions:
         specs = [s for s in specs if s.condition in conditions]
     config = {"scenario": scn.name, "source": scn.source, "seed": scn.seed, "controllers": names}
-    return run_sweep(specs, out=out, workers=workers, progress=progress, config=config)
+    return run_sweep(
+        specs, out=out, workers=workers, progress=progress, config=config, backend=backend
+    )
 
 
 __all__ = ["build_team", "resolve_controllers", "run", "summarize", "sweep"]

@@ -39,8 +39,11 @@ class Fault:
         """Edit ``signals`` in place (what controllers see, not what the metrics see)."""
 
     def external_force(self, time: float) -> np.ndarray | None:
-        """World-frame force [N] on the base at ``time``, or None."""
+        """World-frame force [N] on the :attr:`body` at ``time``, or None."""
         return None
+
+    #: the body an external force acts on
+    body: str = "panda_hand"
 
 
 @dataclass(frozen=True)
@@ -98,11 +101,16 @@ class SensorNoise(Fault):
 
 @dataclass(frozen=True)
 class Push(Fault):
-    """A constant world-frame force on the base during ``[start, start + duration)``."""
+    """A constant world-frame force on ``body`` during ``[start, start + duration)``.
 
-    force: tuple[float, float, float] = (0.0, 150.0, 0.0)
+    The default pushes the hand sideways: the base's wheels (stiff servos, no side slip)
+    would shrug off a push on the chassis.
+    """
+
+    force: tuple[float, float, float] = (0.0, 60.0, 0.0)
     start: float = 5.0
     duration: float = 0.5
+    body: str = "panda_hand"
 
     def external_force(self, time: float) -> np.ndarray | None:
         if self.start <= time < self.start + self.duration:
@@ -164,7 +172,7 @@ _builtin: Mapping[str, tuple[tuple[Fault, ...], str]] = {
     "disabled_base": ((DisableAgent("base"),), "the base's commands are dropped"),
     "locked_elbow": ((LockJoint(3),), "arm joint 4 (elbow) stuck at its start angle"),
     "sensor_noise": ((SensorNoise(0.01),), "N(0, 0.01) on base pose, end effector, joints"),
-    "push": ((Push(),), "150 N sideways push on the base at t = 5 s for 0.5 s"),
+    "push": ((Push(),), "60 N sideways push on the hand at t = 5 s for 0.5 s"),
 }
 for _name, (_faults, _text) in _builtin.items():
     register_condition(Condition(_name, _faults, _text))

@@ -18,6 +18,7 @@ composed by :class:`Team`; controllers from different families mix freely.
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -161,6 +162,6 @@ def _checked(label: str, agent: str, value: Any) -> np.ndarray:
             f"{label} returned shape {command.shape} for agent {agent!r}; expected ({size},) "
             f"= {', '.join(AGENTS[agent].commands)}"
         )
-    if not np.all(np.isfinite(command)):
+    if not math.isfinite(command.sum()):  # any NaN/inf makes the sum non-finite
         raise ControllerError(f"{label} returned a non-finite command for {agent!r}: {command}")
     return command

@@ -42,7 +42,7 @@ def episode_metrics(
     return {
         "initial_distance": float(distance[0]),
         "final_distance": final,
-        "min_distance": float(np.nanmin(distance)) if distance.size else math.nan,
+        "min_distance": float(np.nanmin(distance)) if np.isfinite(distance).any() else math.nan,
         "optimum": float(optimum),
         "gap_to_optimum": final - optimum,
         "success": bool(finite and final <= success_tol),

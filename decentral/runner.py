@@ -78,8 +78,10 @@ def run_episode(
     signals = world.reset(target, seed)
     trace.record_state(0, 0.0, world.last_true)
     status, reason = "ok", ""
+    loop_started = _time.perf_counter()
     try:
         team.reset(Task(target.copy(), world.control_dt, duration, seed))
+        loop_started = _time.perf_counter()  # loop_time excludes the team's reset
         for k in range(steps):
             t0 = _time.perf_counter()
             commands = team.act(signals)
@@ -91,7 +93,8 @@ def run_episode(
         status, reason = "failed", str(exc)
     except DecentralError as exc:
         status, reason = "failed", f"{type(exc).__name__}: {exc}"
-    trace = trace.trimmed()
+    loop_time = _time.perf_counter() - loop_started
+    trace = trace.finish(target)
     optimum = geometric_optimum(target, condition, world.initial)
     metrics = episode_metrics(trace.time, trace.distance, optimum, success_tol)
     if status != "ok":
@@ -100,6 +103,7 @@ def run_episode(
     has_steps = trace.length > 1
     timing = {
         "wall_time": _time.perf_counter() - started,
+        "loop_time": loop_time,
         "controller_time_mean": float(np.nanmean(trace.controller_time)) if has_steps else 0.0,
         "controller_time_max": float(np.nanmax(trace.controller_time)) if has_steps else 0.0,
     }

@@ -16,7 +16,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
-from decentral.errors import DecentralError
+from decentral.errors import ConfigError, DecentralError
 from decentral.provenance import provenance
 from decentral.registry import build_team
 from decentral.runner import run_episode
@@ -79,8 +79,15 @@ def run_sweep(
     workers: int = 1,
     progress: Progress | None = None,
     config: dict[str, Any] | None = None,
+    backend: str = "local",
 ) -> list[dict[str, Any]]:
-    """Run ``specs`` (skipping finished ones in ``out``) and return all their rows."""
+    """Run ``specs`` (skipping finished ones in ``out``) and return all their rows.
+
+    ``backend="local"`` uses a process pool of ``workers``; ``"ray"`` runs the same specs as
+    Ray tasks (a local Ray is started for the run unless ``RAY_ADDRESS`` is set).
+    """
+    if backend not in ("local", "ray"):
+        raise ConfigError(f"unknown backend {backend!r}; accepted: local, ray")
     folder = prepare_output_dir(out) if out is not None else None
     rows: dict[str, dict[str, Any]] = {}
     todo: list[EpisodeSpec] = []
@@ -106,7 +113,11 @@ def run_sweep(
 
     if progress:
         progress({"skipped": len(specs) - len(todo), "total": len(specs)})
-    if workers <= 1 or len(todo) <= 1:
+    if backend == "ray":
+        from decentral.ray_backend import run_specs_ray
+
+        run_specs_ray(todo, finish, workers=workers)
+    elif workers <= 1 or len(todo) <= 1:
         for spec in todo:
             finish(run_spec(spec))
     else:

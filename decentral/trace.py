@@ -44,8 +44,13 @@ class Trace:
         self.ee_pos[k] = signals["ee_pos"]
         self.base_pose[k] = signals["base_pose"]
         self.arm_q[k] = signals["arm_q"]
-        self.distance[k] = np.linalg.norm(signals["ee_pos"] - signals["target"])
         self.length = k + 1
+
+    def finish(self, target: np.ndarray) -> Trace:
+        """Trim to the recorded rows and compute the distance column (vectorized)."""
+        trimmed = self.trimmed()
+        trimmed.distance = np.linalg.norm(trimmed.ee_pos - np.asarray(target), axis=1)
+        return trimmed
 
     def record_commands(self, k, commands, applied, seconds: float, status: dict) -> None:
         for agent, value in commands.items():

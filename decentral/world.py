@@ -8,6 +8,7 @@ physics steps in one call.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import mujoco
@@ -20,10 +21,17 @@ from decentral.robot import mujoco_model as mjm
 
 DEFAULT_CONTROL_DT = 0.05  # 20 Hz
 DEFAULT_DURATION = 40.0  # s, as in the paper
+_ZERO_BASE = np.zeros(2)
+_ZERO_ARM = np.zeros(7)
 
 
 class World:
-    """A MuJoCo simulation of the robot under one condition."""
+    """A MuJoCo simulation of the robot under one condition.
+
+    The base's no-slip servo acts in the base frame at the start of each 5 ms physics step,
+    so a turning base creeps sideways by ``v * omega * dt / 2`` (at most 0.5 % of the
+    distance travelled, at full speed and full yaw rate): an integration artifact, not slip.
+    """
 
     def __init__(
         self,
@@ -34,6 +42,7 @@ class World:
         self.condition = get_condition(condition)
         self.model = model or mjm.build_model()
         self.data = mujoco.MjData(self.model)
+        self._warning_counts = self.data.warning.number  # a live view
         substeps = control_dt / self.model.opt.timestep
         if control_dt <= 0 or abs(substeps - round(substeps)) > 1e-9:
             raise ConfigError(
@@ -42,14 +51,14 @@ class World:
             )
         self.control_dt = control_dt
         self.substeps = int(round(substeps))
-        self._base_qpos = mjm.index("base_qpos")
-        self._base_qvel = mjm.index("base_qvel")
-        self._arm_qpos = mjm.index("arm_qpos")
-        self._arm_qvel = mjm.index("arm_qvel")
-        self._base_ctrl = mjm.index("base_ctrl")
-        self._arm_ctrl = mjm.index("arm_ctrl")
+        self._base_qpos = mjm.span("base_qpos")
+        self._base_qvel = mjm.span("base_qvel")
+        self._arm_qpos = mjm.span("arm_qpos")
+        self._arm_qvel = mjm.span("arm_qvel")
+        self._base_ctrl = mjm.span("base_ctrl")
+        self._arm_ctrl = mjm.span("arm_ctrl")
         self._ee_site = int(mjm.index("ee_site")[0])
-        self._base_body = self.model.body(spec.BASE_LINK).id
+        self._bodies = {f.body: self.model.body(f.body).id for f in self.condition.faults}
         self._target_mocap = int(mjm.index("target_mocap")[0])
         self._disabled = self.condition.disabled_agents
         self._locked = sorted(self.condition.locked_arm_joints)
@@ -92,12 +101,12 @@ class World:
     def step(self, commands: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Apply one control step of commands and advance the physics."""
         applied = self.apply(commands)
-        force = self._external_force()
-        if force is not None:
-            self.data.xfrc_applied[self._base_body, :3] = force
+        pushes = self._external_forces()
+        for body, force in pushes:
+            self.data.xfrc_applied[body, :3] += force
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
-        if force is not None:
-            self.data.xfrc_applied[self._base_body, :3] = 0.0
+        for body, _ in pushes:
+            self.data.xfrc_applied[body, :3] = 0.0
         self.time += self.control_dt
         self._check_stable()
         self.applied = applied
@@ -105,29 +114,32 @@ class World:
 
     def apply(self, commands: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Write commands to the actuators through the faults and limits; return them."""
-        base = np.zeros(2) if "base" in self._disabled else commands.get("base", np.zeros(2))
+        zero = _ZERO_BASE
+        base = zero if "base" in self._disabled else commands.get("base", zero)
         self.base_command = LIMITS.clip_base(base, self.base_command, self.control_dt)
-        self.data.ctrl[self._base_ctrl] = (self.base_command[0], 0.0, self.base_command[1])
+        ctrl = self.data.ctrl
+        ctrl[self._base_ctrl] = (self.base_command[0], 0.0, self.base_command[1])
         if "arm" in self._disabled:
             arm = np.zeros(7)
         else:
-            arm = LIMITS.clip_arm_velocity(commands.get("arm", np.zeros(7)))
+            arm = LIMITS.clip_arm_velocity(commands.get("arm", _ZERO_ARM))
             if self._locked:
                 arm[self._locked] = 0.0
             self.arm_reference = LIMITS.clip_arm_position(self.arm_reference + arm * self.control_dt)
-        self.data.ctrl[self._arm_ctrl] = self.arm_reference
-        return {"base": self.base_command.copy(), "arm": arm}
+        ctrl[self._arm_ctrl] = self.arm_reference
+        return {"base": self.base_command, "arm": arm}
 
     # --- what the world publishes -------------------------------------------------------
     def true_signals(self) -> dict[str, np.ndarray]:
-        """The true state as named signals (what metrics use)."""
+        """The true state as named signals (what metrics use); fresh arrays every call."""
         qpos, qvel = self.data.qpos, self.data.qvel
-        pose = qpos[self._base_qpos]
-        vx, vy, yaw_rate = qvel[self._base_qvel]
-        forward = np.cos(pose[2]) * vx + np.sin(pose[2]) * vy
+        pose = qpos[self._base_qpos].copy()
+        vx, vy, yaw_rate = qvel[self._base_qvel].tolist()
+        yaw = float(pose[2])
+        forward = math.cos(yaw) * vx + math.sin(yaw) * vy
         return {
-            "base_pose": pose.copy(),
-            "base_vel": np.array([forward, yaw_rate]),
+            "base_pose": pose,
+            "base_vel": np.array((forward, yaw_rate)),
             "arm_q": qpos[self._arm_qpos].copy(),
             "arm_qd": qvel[self._arm_qvel].copy(),
             "ee_pos": self.data.site_xpos[self._ee_site].copy(),
@@ -148,14 +160,15 @@ class World:
     def ee_position(self) -> np.ndarray:
         return self.data.site_xpos[self._ee_site].copy()
 
-    def _external_force(self) -> np.ndarray | None:
-        forces = [f.external_force(self.time) for f in self._pushers]
-        forces = [f for f in forces if f is not None]
-        return np.sum(forces, axis=0) if forces else None
+    def _external_forces(self) -> list[tuple[int, np.ndarray]]:
+        if not self._pushers:
+            return []
+        forces = [(self._bodies[f.body], f.external_force(self.time)) for f in self._pushers]
+        return [(body, force) for body, force in forces if force is not None]
 
     def _check_stable(self) -> None:
-        warnings = int(self.data.warning.number.sum())
-        if warnings > self._warnings or not np.all(np.isfinite(self.data.qpos)):
+        # the sum of a non-finite state is non-finite: one reduction instead of two
+        if self._warning_counts.sum() > self._warnings or not math.isfinite(self.data.qpos.sum()):
             kinds = [
                 mujoco.mjtWarning(i).name
                 for i, w in enumerate(self.data.warning)

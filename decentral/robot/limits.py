@@ -31,15 +31,20 @@ class Limits:
 
     def clip_base(self, command: np.ndarray, previous: np.ndarray, dt: float) -> np.ndarray:
         """Clip ``(v, omega)`` to the velocity box, then rate-limit by the acceleration box."""
-        command = np.clip(command, -self.base_velocity, self.base_velocity)
-        step = self.base_acceleration * dt
-        return np.clip(command, previous - step, previous + step)
+        # two scalars: plain floats beat numpy's per-call overhead in this hot loop
+        out = np.empty(2)
+        for i in (0, 1):
+            step = float(self.base_acceleration[i]) * dt
+            vmax = float(self.base_velocity[i])
+            prev = float(previous[i])
+            out[i] = min(max(float(command[i]), -vmax, prev - step), vmax, prev + step)
+        return out
 
     def clip_arm_velocity(self, command: np.ndarray) -> np.ndarray:
-        return np.clip(command, -self.arm_velocity, self.arm_velocity)
+        return np.minimum(np.maximum(command, -self.arm_velocity), self.arm_velocity)
 
     def clip_arm_position(self, q: np.ndarray) -> np.ndarray:
-        return np.clip(q, self.arm_lower, self.arm_upper)
+        return np.minimum(np.maximum(q, self.arm_lower), self.arm_upper)
 
 
 LIMITS = Limits()

@@ -156,6 +156,14 @@ def index(name: str) -> np.ndarray:
     return _indices()[name]
 
 
+def span(name: str) -> slice | np.ndarray:
+    """Like :func:`index`, as a slice when the addresses are contiguous (faster to read)."""
+    adr = _indices()[name]
+    if np.array_equal(adr, np.arange(adr[0], adr[0] + len(adr))):
+        return slice(int(adr[0]), int(adr[0]) + len(adr))
+    return adr
+
+
 def set_configuration(
     model: mujoco.MjModel, data: mujoco.MjData, base_pose: np.ndarray, arm_q: np.ndarray
 ) -> None:

@@ -22,6 +22,7 @@ Faults are static masks: an actuator fault forces the plant input to zero,
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -33,26 +34,27 @@ __all__ = [
     "FOPTD",
     "WOOD_BERRY",
     "WOOD_BERRY_FEED",
+    "Fault",
+    "LinearController",
+    "Margins",
+    "Outcome",
     "PIGains",
     "PlantSS",
-    "LinearController",
-    "Fault",
-    "Margins",
     "Scenario",
-    "Outcome",
-    "dc_gain",
-    "relative_gain_array",
-    "simc_pi",
-    "mimo_state_space",
-    "plant_frequency_response",
-    "decentralized_pi",
-    "lqgi_controller",
+    "Simulation",
     "closed_loop",
     "closed_loop_poles",
-    "loop_margins",
-    "loop_at_a_time",
-    "simulate",
+    "dc_gain",
+    "decentralized_pi",
     "fault_outcome",
+    "loop_at_a_time",
+    "loop_margins",
+    "lqgi_controller",
+    "mimo_state_space",
+    "plant_frequency_response",
+    "relative_gain_array",
+    "simc_pi",
+    "simulate",
 ]
 
 
@@ -200,7 +202,10 @@ def _ss_freq(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, w: np.n
 
 @dataclass(frozen=True)
 class LinearController:
-    r"""LTI controller :math:`\dot x_k = A x_k + B_r r + B_y y_m`, :math:`u = C x_k + D_r r + D_y y_m`."""
+    r"""LTI controller with inputs ``[r; y_m]`` and output ``u``.
+
+    .. math:: \dot x_k = A x_k + B_r r + B_y y_m, \qquad u = C x_k + D_r r + D_y y_m.
+    """
 
     A: np.ndarray
     Br: np.ndarray
@@ -215,7 +220,10 @@ class LinearController:
 
 
 def decentralized_pi(gains: Sequence[PIGains]) -> LinearController:
-    r"""Diagonal PI: :math:`u_i = k_{c,i} (e_i + z_i / \tau_{I,i})`, :math:`\dot z_i = e_i = r_i - y_i`."""
+    r"""Diagonal PI, one loop per pair :math:`(u_i, y_i)`.
+
+    .. math:: u_i = k_{c,i} (e_i + z_i / \tau_{I,i}), \qquad \dot z_i = e_i = r_i - y_i.
+    """
     m = len(gains)
     kc = np.array([g.kc for g in gains])
     ti = np.array([g.ti for g in gains])
@@ -231,7 +239,7 @@ def lqgi_controller(
     integral_weight: float = 0.01,
     input_weight: float = 1.0,
     process_noise: float = 1.0,
-    sensor_noise: float = 0.01,
+    sensor_noise: float = 1.0,
 ) -> LinearController:
     r"""Centralized LQG controller with integral action on the Padé model.
 
@@ -393,18 +401,20 @@ def loop_at_a_time(open_loop: np.ndarray, channel: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Scenario:
-    """Setpoint step at ``t=0``, fault at ``t_fault``, feed disturbance step at ``t_disturbance``."""
+    """Setpoint step at ``t=0``, fault at ``t_fault``, feed step at ``t_disturbance``."""
 
     setpoint: tuple[float, float] = (1.0, 1.0)
-    t_fault: float = 100.0
+    t_fault: float = 300.0
     disturbance: float = 0.5
-    t_disturbance: float = 200.0
-    t_end: float = 600.0
+    t_disturbance: float = 400.0
+    t_end: float = 900.0
     dt: float = 0.25
 
 
 @dataclass(frozen=True)
 class Simulation:
+    """Time grid ``t`` (min); outputs ``y`` and commanded inputs ``u``, ``(channels, len(t))``."""
+
     t: np.ndarray
     y: np.ndarray
     u: np.ndarray
@@ -422,7 +432,7 @@ def simulate(
     x = np.zeros(healthy.nstates)
     bias = np.zeros(p)
     ts, ys, us = [], [], []
-    for start, stop in zip(events[:-1], events[1:], strict=True):
+    for start, stop in itertools.pairwise(events):
         system = faulty if start >= scenario.t_fault else healthy
         if start == scenario.t_fault and fault.kind == "sensor_frozen" and ys:
             bias[fault.channel] = ys[-1][fault.channel, -1]
@@ -446,7 +456,7 @@ class Outcome:
 
     label: str
     max_real_pole: float
-    stable: bool
+    verdict: str
     settled: bool
     final_error: tuple[float, ...]
     max_abs_u: float
@@ -464,11 +474,14 @@ def fault_outcome(
 ) -> Outcome:
     """Simulate ``scenario`` and classify the outcome after the fault.
 
-    ``stable``: every post-fault closed-loop pole has real part below ``-pole_tol``
-    (an integrator that lost its actuator leaves a pole at 0, so it reads False).
+    ``verdict``: ``"stable"`` if every post-fault closed-loop pole has real part below
+    ``-pole_tol``, ``"unstable"`` if one is above ``pole_tol``, else ``"marginal"`` (a pole
+    at 0: an integrator whose loop the fault cut keeps integrating a constant error).
     ``settled``: every output moved less than ``settle_tol`` over the last ``settle_window``.
     """
     poles = closed_loop_poles(plant, ctrl, fault)
+    worst = float(poles.real.max())
+    verdict = "stable" if worst < -pole_tol else ("unstable" if worst > pole_tol else "marginal")
     sim = simulate(plant, ctrl, fault, scenario)
     window = sim.t >= sim.t[-1] - settle_window
     y_tail, u_tail = sim.y[:, window], sim.u[:, window]
@@ -476,8 +489,8 @@ def fault_outcome(
     error = np.asarray(scenario.setpoint) - sim.y[:, -1]
     return Outcome(
         label=fault.label,
-        max_real_pole=float(poles.real.max()),
-        stable=bool(poles.real.max() < -pole_tol),
+        max_real_pole=worst,
+        verdict=verdict,
         settled=settled,
         final_error=tuple(float(e) for e in error),
         max_abs_u=float(np.abs(sim.u).max()),

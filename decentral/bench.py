@@ -1,0 +1,83 @@
+"""Benchmarks: each figure is a ratio to a baseline measured in the same process."""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from decentral.interface import Controller, Team
+from decentral.runner import run_episode
+from decentral.world import World
+
+
+class _Hold(Controller):
+    """Zero commands: isolates the evaluation loop's own cost."""
+
+    name = "hold"
+
+    def act(self, obs):
+        return {"base": np.zeros(2), "arm": np.zeros(7)}
+
+
+def loop_throughput(seconds: float = 20.0, repeats: int = 3) -> dict[str, float]:
+    """Physics steps per second of ``run_episode`` (controller time excluded) versus a bare
+    ``mujoco.mj_step`` loop on the same model. Goal: ratio >= 0.8."""
+    world = World("nominal")
+    team = Team([_Hold()])
+    best_loop = best_bare = 0.0
+    for _ in range(repeats):
+        result = run_episode(team, [1.0, 0.5, 0.6], "nominal", duration=seconds, world=world)
+        steps = (result.trace.length - 1) * world.substeps
+        loop_time = result.timing["loop_time"] - np.nansum(result.trace.controller_time)
+        best_loop = max(best_loop, steps / loop_time)
+        data = mujoco.MjData(world.model)
+        t0 = time.perf_counter()
+        for _ in range(steps // world.substeps):
+            mujoco.mj_step(world.model, data, nstep=world.substeps)
+        best_bare = max(best_bare, steps / (time.perf_counter() - t0))
+    return {
+        "episode_seconds": seconds,
+        "loop_steps_per_s": best_loop,
+        "bare_mj_step_steps_per_s": best_bare,
+        "ratio": best_loop / best_bare,
+        "goal": 0.8,
+    }
+
+
+def ikpi_overhead(steps: int = 400) -> dict[str, float]:
+    """Time of a centralized IK-PI ``act`` versus the bare ``mink.solve_ik`` it wraps, on the
+    same configurations (replayed from an episode). Goal: ratio <= 1.5."""
+    import mink
+
+    from decentral.controllers.ikpi import SOLVER, CentralizedIKPI
+    from decentral.interface import Task
+    from decentral.observability import Observation, get_observation_set
+
+    world = World("nominal")
+    controller = CentralizedIKPI()
+    controller.reset(Task(np.array([-2.0, -1.0, 0.4]), world.control_dt, 40.0))
+    signals = world.reset(np.array([-2.0, -1.0, 0.4]))
+    obs_set = get_observation_set("global")
+    recorded = []
+    for _ in range(steps):
+        obs = {a: Observation(signals, obs_set, a) for a in controller.agents}
+        recorded.append(obs)
+        signals = world.step(controller.act(obs))
+    ik = controller.ik
+    t0 = time.perf_counter()
+    for obs in recorded:
+        controller.act(obs)
+    act_time = (time.perf_counter() - t0) / steps
+    t0 = time.perf_counter()
+    for _ in recorded:
+        mink.solve_ik(ik.configuration, [ik.ee_task, ik.posture_task], world.control_dt, SOLVER,
+                      damping=1e-6, limits=ik.limits, constraints=ik.constraints)
+    bare_time = (time.perf_counter() - t0) / steps
+    return {
+        "ikpi_step_us": act_time * 1e6,
+        "bare_solve_ik_us": bare_time * 1e6,
+        "ratio": act_time / bare_time,
+        "goal": 1.5,
+    }

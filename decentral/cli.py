@@ -1,0 +1,263 @@
+"""``decentral``: list, run, sweep, report, bench, train, export.
+
+Errors decentral raises on purpose are printed as one line on stderr (exit 2 for bad
+input, 1 otherwise); ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from decentral.errors import ConfigError, DecentralError
+
+app = typer.Typer(
+    help="Compare centralized and decentralized control of a Husky + Panda mobile manipulator.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+bench_app = typer.Typer(help="Benchmarks that print figures as ratios to a baseline.")
+app.add_typer(bench_app, name="bench")
+console = Console()
+err = Console(stderr=True)
+
+
+def _fmt(value, digits: int = 4) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return "nan" if value != value else f"{value:.{digits}f}"
+    return str(value)
+
+
+@app.command("list")
+def list_() -> None:
+    """Show registered controllers, conditions, observation sets and scenarios."""
+    from decentral.conditions import CONDITIONS
+    from decentral.observability import OBSERVATION_SETS
+    from decentral.registry import available_controllers
+    from decentral.scenario import available_scenarios
+
+    table = Table(title="controllers (entry points 'decentral.controllers')")
+    table.add_column("name")
+    table.add_column("import path")
+    for name, path in sorted(available_controllers().items()):
+        table.add_row(name, path)
+    console.print(table)
+    table = Table(title="conditions (compose with '+')")
+    table.add_column("name")
+    table.add_column("what happens")
+    for name, cond in CONDITIONS.items():
+        table.add_row(name, cond.description)
+    console.print(table)
+    table = Table(title="observation sets")
+    table.add_column("name")
+    table.add_column("per agent")
+    for name, obs in OBSERVATION_SETS.items():
+        table.add_row(name, "; ".join(f"{a}: {', '.join(s)}" for a, s in obs.signals.items()))
+    console.print(table)
+    console.print("scenarios: " + ", ".join(available_scenarios()))
+
+
+def _positive(value: float, name: str) -> float:
+    if not value > 0 or value != value or value == float("inf"):
+        raise ConfigError(f"{name} must be a positive finite number, got {value}")
+    return value
+
+
+@app.command()
+def run(
+    controller: Annotated[
+        str, typer.Option("--controller", "-c", help="NAME, module:Class, or base=NAME,arm=NAME")
+    ],
+    target: Annotated[str, typer.Option("--target", "-t", help="p1|p2|p3 or x,y,z")] = "p1",
+    condition: Annotated[str, typer.Option(help="condition name; compose with '+'")] = "nominal",
+    seed: int = 0,
+    duration: Annotated[float, typer.Option(help="episode length [s]")] = 40.0,
+    control_dt: Annotated[float, typer.Option(help="control period [s]")] = 0.05,
+    out: Annotated[Path | None, typer.Option(help="write trace CSV, result JSON, plot")] = None,
+    video: Annotated[Path | None, typer.Option(help="write an MP4/GIF of the episode")] = None,
+) -> None:
+    """Run one episode and print its metrics."""
+    from decentral.plots import plot_distance
+    from decentral.provenance import provenance
+    from decentral.registry import build_team
+    from decentral.runner import run_episode
+    from decentral.storage import prepare_output_dir, write_json_atomic
+    from decentral.targets import parse_target
+
+    _positive(duration, "--duration")
+    _positive(control_dt, "--control-dt")
+    label, xyz = parse_target(target)
+    folder = prepare_output_dir(out) if out else None
+    team = build_team(controller)
+    if video:
+        from decentral.video import record_episode
+
+        result, _ = record_episode(team, xyz, condition, seed, duration, control_dt, path=video)
+    else:
+        result = run_episode(team, xyz, condition, seed=seed, duration=duration, control_dt=control_dt)
+    table = Table(title=f"{controller} | {result.condition} | {label} {result.target}")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    table.add_row("status", result.status + (f" ({result.reason})" if result.reason else ""))
+    for key, value in result.metrics.items():
+        table.add_row(key, _fmt(value))
+    for key, value in result.controller_stats.items():
+        table.add_row(key, _fmt(value, 1))
+    table.add_row("controller time / step (ms)", _fmt(result.timing["controller_time_mean"] * 1e3, 3))
+    console.print(table)
+    if folder:
+        config = dict(controller=controller, condition=condition, target=result.target, seed=seed,
+                      duration=duration, control_dt=control_dt)
+        result.trace.to_csv(folder / "trace.csv")
+        write_json_atomic(folder / "result.json", {**result.to_dict(), "provenance": provenance(**config)})
+        plot_distance(
+            [(controller, result.trace.time, result.trace.distance)],
+            folder / "distance.png",
+            title=f"{controller} | {result.condition} | {label}",
+            optimum=result.metrics["optimum"],
+        )
+        console.print(f"wrote {folder}/trace.csv, result.json, distance.png")
+    if video:
+        console.print(f"wrote {video}")
+    if result.status != "ok":
+        raise typer.Exit(1)
+
+
+def _sweep_with_progress(scenario, controllers, conditions, out, workers, backend="local"):
+    from decentral.api import sweep
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TimeElapsedColumn(), TextColumn("{task.fields[last]}"))
+    with Progress(*columns, console=err) as bar:
+        task = bar.add_task("episodes", total=None, last="")
+
+        def progress(row: dict) -> None:
+            if "total" in row:
+                bar.update(task, total=row["total"], completed=row["skipped"])
+                return
+            mark = "ok" if row.get("status") == "ok" else "FAILED"
+            bar.update(task, advance=1, last=f"{row['controller']} {row['condition']} {mark}")
+
+        return sweep(scenario, controllers=controllers, conditions=conditions, out=out,
+                     workers=workers, progress=progress, backend=backend)
+
+
+def _print_summary(rows: list[dict]) -> None:
+    from decentral.metrics import summarize
+
+    table = Table(title="summary (mean ± 95 % CI)")
+    for col in ("controller", "condition", "n", "failed", "final distance [m]", "gap to optimum [m]",
+                "success", "diverged", "degradation [m]"):
+        table.add_column(col)
+    for e in summarize(rows):
+        table.add_row(
+            e["controller"], e["condition"], str(e["episodes"]), str(e["failed"]),
+            f"{_fmt(e['final_distance'])} ± {_fmt(e['final_distance_ci95'])}",
+            f"{_fmt(e['gap_to_optimum'])} ± {_fmt(e['gap_to_optimum_ci95'])}",
+            _fmt(e["success_rate"], 2), str(e["diverged"]), _fmt(e["degradation"]),
+        )
+    console.print(table)
+    failed = [r for r in rows if r.get("status") != "ok"]
+    for row in failed[:10]:
+        err.print(f"failed: {row['key']}: {row.get('reason')}")
+
+
+def _csv(value: str | None) -> list[str] | None:
+    return [v.strip() for v in value.split(";" if "=" in value else ",") if v.strip()] if value else None
+
+
+@app.command("sweep")
+def sweep_cmd(
+    scenario: Annotated[str, typer.Argument(help="scenario name (see `decentral list`) or .toml path")],
+    controllers: Annotated[str | None, typer.Option(help="comma-separated controllers (default: the scenario's)")] = None,
+    conditions: Annotated[str | None, typer.Option(help="comma-separated subset of conditions")] = None,
+    out: Annotated[Path | None, typer.Option(help="results folder (resumable)")] = None,
+    workers: Annotated[int, typer.Option(help="parallel worker processes")] = 1,
+    backend: Annotated[str, typer.Option(help="local | ray")] = "local",
+) -> None:
+    """Run a scenario over many controllers and episodes; print a summary table."""
+    if workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {workers}")
+    rows = _sweep_with_progress(scenario, _csv(controllers), _csv(conditions), out, workers, backend)
+    _print_summary(rows)
+    if out:
+        console.print(f"results in {out}/episodes/*.json")
+
+
+@app.command()
+def report(results: Annotated[Path, typer.Argument(help="a results folder written by sweep/bench")]) -> None:
+    """Write report.md / report.html / figures for a results folder."""
+    from decentral.report import write_report
+    from decentral.sweep import load_rows
+
+    if not (results / "episodes").is_dir():
+        raise ConfigError(f"{results} holds no episodes/ folder; give a folder written by `decentral sweep --out`")
+    paths = write_report(results)
+    _print_summary(load_rows(results))
+    console.print("wrote " + ", ".join(str(p) for p in paths.values()))
+
+
+@bench_app.command("loop")
+def bench_loop(seconds: float = 20.0) -> None:
+    """Evaluation-loop throughput as a ratio to a bare mujoco.mj_step loop."""
+    from decentral.bench import loop_throughput
+
+    console.print_json(json.dumps(loop_throughput(seconds)))
+
+
+@bench_app.command("ikpi")
+def bench_ikpi(steps: int = 400) -> None:
+    """IK-PI step time as a ratio to a bare mink.solve_ik call on the same problem."""
+    from decentral.bench import ikpi_overhead
+
+    console.print_json(json.dumps(ikpi_overhead(steps)))
+
+
+@app.command()
+def export(
+    kind: Annotated[str, typer.Argument(help="urdf | mjcf")],
+    path: Annotated[Path, typer.Argument(help="output file")],
+) -> None:
+    """Export the composed Husky + Panda model."""
+    from decentral.robot import export_mjcf, export_urdf
+
+    writers = {"urdf": export_urdf, "mjcf": export_mjcf}
+    if kind not in writers:
+        raise ConfigError(f"unknown export kind {kind!r}; accepted: urdf, mjcf")
+    try:
+        writers[kind](path)
+    except OSError as exc:
+        raise ConfigError(f"cannot write {path}: {exc.strerror}") from None
+    console.print(f"wrote {path}")
+
+
+def main() -> None:
+    debug = "--debug" in sys.argv
+    if debug:
+        sys.argv.remove("--debug")
+    try:
+        app()
+    except DecentralError as exc:
+        if debug:
+            raise
+        err.print(f"decentral: error: {exc}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(2 if isinstance(exc, ConfigError) else 1)
+    except KeyboardInterrupt:
+        err.print("decentral: interrupted; finished episodes are kept (re-run to resume)")
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,246 @@
+"""A sweep's results folder as a report: tables, a distance-over-time figure grid, provenance.
+
+``write_report(out)`` reads ``out/episodes/*.json`` and ``out/provenance.json`` and writes
+``report.md``, a self-contained ``report.html`` (figure embedded as base64 PNG) and
+``figures/grid.png`` (rows: conditions, columns: targets; mean distance to the target over
+time per controller with its 95 % band) plus one ``figures/<condition>.png`` per condition.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from scipy import stats
+
+from decentral.errors import ConfigError
+from decentral.metrics import summarize
+from decentral.sweep import load_rows
+
+_HEADERS = (
+    "condition",
+    "controller",
+    "episodes",
+    "final distance [m]",
+    "success",
+    "diverged",
+    "time to converge [s]",
+    "gap to optimum [m]",
+    "degradation [m]",
+    "failed",
+)
+
+
+def _num(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _pm(mean: Any, half: Any, digits: int = 3) -> str:
+    mean, half = _num(mean), _num(half)
+    if not math.isfinite(mean):
+        return "–"
+    return (
+        f"{mean:.{digits}f}"
+        if not math.isfinite(half)
+        else f"{mean:.{digits}f} ± {half:.{digits}f}"
+    )
+
+
+def _rate(value: Any) -> str:
+    value = _num(value)
+    return "–" if not math.isfinite(value) else f"{100 * value:.0f} %"
+
+
+def _condition_order(names: Sequence[str]) -> list[str]:
+    """``nominal`` first (the reference), the others alphabetically."""
+    unique = sorted(set(names))
+    return [n for n in unique if n == "nominal"] + [n for n in unique if n != "nominal"]
+
+
+def _table(rows: Sequence[dict[str, Any]]) -> list[list[str]]:
+    entries = summarize(rows, by=("controller", "condition"))
+    order = {c: i for i, c in enumerate(_condition_order([e["condition"] for e in entries]))}
+    entries.sort(key=lambda e: (order[e["condition"]], e["controller"]))
+    converged = Counter(
+        (r["controller"], r["condition"])
+        for r in rows
+        if r.get("status") == "ok" and math.isfinite(_num(r["metrics"]["time_to_converge"]))
+    )
+    return [
+        [
+            e["condition"],
+            e["controller"],
+            str(e["episodes"]),
+            _pm(e["final_distance"], e["final_distance_ci95"]),
+            _rate(e["success_rate"]),
+            str(e["diverged"]),
+            f"{_pm(e['time_to_converge'], e['time_to_converge_ci95'], 2)} "
+            f"({converged[e['controller'], e['condition']]}/{e['episodes'] - e['failed']})",
+            _pm(e["gap_to_optimum"], e["gap_to_optimum_ci95"]),
+            _pm(e["degradation"], math.nan),
+            str(e["failed"]),
+        ]
+        for e in entries
+    ]
+
+
+def summary_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Per condition and controller: means ± 95 % CI, rates and counts, as markdown."""
+    lines = ["| " + " | ".join(_HEADERS) + " |", "|" + "---|" * len(_HEADERS)]
+    lines += ["| " + " | ".join(cells) + " |" for cells in _table(rows)]
+    return "\n".join(lines) + "\n"
+
+
+def _failures(rows: Sequence[dict[str, Any]]) -> list[tuple[str, str, str, int]]:
+    """``(condition, controller, reason, count)`` for every failed episode reason."""
+    counts = Counter(
+        (r["condition"], r["controller"], r.get("reason") or "no reason recorded")
+        for r in rows
+        if r.get("status") != "ok"
+    )
+    order = {c: i for i, c in enumerate(_condition_order([c for c, _, _ in counts]))}
+    return [(*k, n) for k, n in sorted(counts.items(), key=lambda kv: (order[kv[0][0]], kv[0]))]
+
+
+def _band(traces: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and 95 % CI half-width per time step of NaN-padded traces."""
+    n = max(len(t) for t in traces)
+    stack = np.full((len(traces), n), np.nan)
+    for i, t in enumerate(traces):
+        stack[i, : len(t)] = t
+    finite = np.isfinite(stack)
+    count = finite.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(finite, stack, 0.0).sum(axis=0) / count
+        var = (np.where(finite, stack - mean, 0.0) ** 2).sum(axis=0) / (count - 1)
+        half = stats.t.ppf(0.975, np.maximum(count - 1, 1)) * np.sqrt(var / count)
+    half[count < 2] = np.nan
+    return mean, half
+
+
+def _series(row: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
+    if not row.get("time") or not row.get("distance"):
+        return None
+    return np.asarray(row["time"], dtype=float), np.asarray(row["distance"], dtype=float)
+
+
+def _plot_grid(rows: Sequence[dict[str, Any]], conditions: list[str], path: Path) -> Path:
+    targets = sorted({r["target_label"] for r in rows})
+    controllers = sorted({r["controller"] for r in rows})
+    colours = dict(
+        zip(controllers, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 9, strict=False)
+    )
+    fig, axes = plt.subplots(
+        len(conditions), len(targets), figsize=(3.6 * len(targets), 2.6 * len(conditions)),
+        dpi=110, squeeze=False, sharex=True,
+    )  # fmt: skip
+    for i, cond in enumerate(conditions):
+        for j, label in enumerate(targets):
+            ax = axes[i][j]
+            cell = [r for r in rows if r["condition"] == cond and r["target_label"] == label]
+            for name in controllers:
+                series = [s for r in cell if r["controller"] == name and (s := _series(r))]
+                if not series:
+                    continue
+                time = max((t for t, _ in series), key=len)  # shared grid; failed ones stop early
+                mean, half = _band([d for _, d in series])
+                ax.plot(time, mean, color=colours[name], lw=1.4, label=f"{name} (n={len(series)})")
+                ax.fill_between(time, mean - half, mean + half, color=colours[name], alpha=0.2)
+            optima = [_num(r["metrics"]["optimum"]) for r in cell if r.get("metrics")]
+            if optima and np.isfinite(np.nanmean(optima)):
+                ax.axhline(np.nanmean(optima), ls="--", c="k", lw=0.8, label="geometric optimum")
+            ax.set_title(f"{cond} · {label}", fontsize=9)
+            ax.grid(alpha=0.3)
+            if j == 0:
+                ax.set_ylabel("distance [m]")
+            if i == len(conditions) - 1:
+                ax.set_xlabel("time [s]")
+            if i == j == 0:
+                ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _provenance_lines(prov: dict[str, Any], rows: Sequence[dict[str, Any]]) -> list[str]:
+    seeds = sorted({r["spec"]["seed"] for r in rows if "seed" in r.get("spec", {})})
+    shown = ", ".join(map(str, seeds[:12])) + (" …" if len(seeds) > 12 else "")
+    versions = ", ".join(f"{k} {v}" for k, v in sorted(prov.get("versions", {}).items()))
+    config = ", ".join(f"{k} = {json.dumps(v)}" for k, v in sorted(prov.get("config", {}).items()))
+    return [
+        f"created: {prov.get('created', 'unknown')}",
+        f"git commit: {prov.get('git_commit', 'unknown')}",
+        f"machine: {prov.get('machine', 'unknown')}, Python {prov.get('python', '?')}",
+        f"versions: {versions or 'unknown'}",
+        f"configuration: {config or '-'}",
+        f"episode seeds ({len(seeds)}): {shown or '-'}",
+    ]
+
+
+_NOTES = (
+    "Means ± 95 % Student-t CI over the episodes that ran to the end (status ok); success "
+    "and divergence likewise; time to converge over those that converged (k/n). "
+    "Degradation: mean final distance minus the same controller's under nominal. "
+    "Figure: mean distance to the target over time with its 95 % band; an episode that "
+    "stopped early counts until it stopped."
+)
+
+
+def write_report(results: str | Path, out: str | Path | None = None) -> dict[str, Path]:
+    """Write ``report.md``, ``report.html`` and ``figures/*.png`` for a results folder
+    (into ``out``, default the results folder itself); returns their paths by name."""
+    results = Path(results)
+    rows = load_rows(results)
+    if not rows:
+        raise ConfigError(f"no episodes in {str(results / 'episodes')!r}; run a sweep there first")
+    folder = Path(out) if out is not None else results
+    prov_file = results / "provenance.json"
+    prov = json.loads(prov_file.read_text()) if prov_file.is_file() else {}
+    conditions = _condition_order([r["condition"] for r in rows])
+    paths = {"grid": _plot_grid(rows, conditions, folder / "figures" / "grid.png")}
+    for cond in conditions:
+        paths[f"figure_{cond}"] = _plot_grid(rows, [cond], folder / "figures" / f"{cond}.png")
+    table, failures, prov_lines = _table(rows), _failures(rows), _provenance_lines(prov, rows)
+    title = f"decentral report: {prov.get('config', {}).get('scenario', results.name)}"
+
+    md = [f"# {title}", "", f"{len(rows)} episodes from `{results}`.", "", "## Summary", ""]
+    md += [summary_table(rows), _NOTES, "", "## Failed episodes", ""]
+    md += [f"- {c} / {k}: {n} × {reason}" for c, k, reason, n in failures] or ["none"]
+    md += ["", "## Distance to target", "", "![grid](figures/grid.png)", "", "## Provenance", ""]
+    md += [f"- {line}" for line in prov_lines]
+    paths["markdown"] = folder / "report.md"
+    paths["markdown"].write_text("\n".join(md) + "\n")
+
+    e = html.escape
+    head = "".join(f"<th>{e(h)}</th>" for h in _HEADERS)
+    body = "".join("<tr>" + "".join(f"<td>{e(c)}</td>" for c in cells) + "</tr>" for cells in table)
+    fails = "".join(f"<li>{e(c)} / {e(k)}: {n} × {e(r)}</li>" for c, k, r, n in failures)
+    image = base64.b64encode(paths["grid"].read_bytes()).decode()
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{e(title)}</title>
+<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}}
+table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:3px 8px}}
+td{{text-align:right}}td:nth-child(-n+2){{text-align:left}}img{{max-width:100%}}</style>
+</head><body><h1>{e(title)}</h1><p>{len(rows)} episodes from <code>{e(str(results))}</code>.</p>
+<h2>Summary</h2><table><tr>{head}</tr>{body}</table><p>{e(_NOTES)}</p>
+<h2>Failed episodes</h2>{f"<ul>{fails}</ul>" if fails else "<p>none</p>"}
+<h2>Distance to target</h2><img alt="distance to target grid" src="data:image/png;base64,{image}">
+<h2>Provenance</h2><ul>{"".join(f"<li>{e(line)}</li>" for line in prov_lines)}</ul>
+</body></html>
+"""
+    paths["html"] = folder / "report.html"
+    paths["html"].write_text(page)
+    return paths

@@ -1,0 +1,58 @@
+"""Controllers defined outside the package, loaded by tests as ``plugins:Class``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from decentral import Controller
+
+
+class DriveForward(Controller):
+    """Drives the base straight ahead; the arm holds still."""
+
+    name = "drive-forward"
+
+    def act(self, obs):
+        return {"base": np.array([0.5, 0.0]), "arm": np.zeros(7)}
+
+
+class WrongShape(Controller):
+    def act(self, obs):
+        return {"base": np.zeros(3), "arm": np.zeros(7)}
+
+
+class ReturnsNaN(Controller):
+    def act(self, obs):
+        return {"base": np.array([np.nan, 0.0]), "arm": np.zeros(7)}
+
+
+class Raises(Controller):
+    def act(self, obs):
+        raise RuntimeError("boom")
+
+
+class Peeks(Controller):
+    """An arm controller on the local set that tries to read the base pose."""
+
+    agents = ("arm",)
+    observation_set = "local"
+
+    def act(self, obs):
+        obs["arm"]["base_pose"]
+        return {"arm": np.zeros(7)}
+
+
+class ArmHold(Controller):
+    agents = ("arm",)
+    observation_set = "local"
+    name = "arm-hold"
+
+    def act(self, obs):
+        return {"arm": np.zeros(7)}
+
+
+def forward_factory(speed: float = 0.3):
+    """A factory entry: returns a controller instance."""
+    controller = DriveForward()
+    controller.act = lambda obs: {"base": np.array([speed, 0.0]), "arm": np.zeros(7)}
+    return controller
