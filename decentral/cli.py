@@ -137,6 +137,15 @@ def run(
 
 def _sweep_with_progress(scenario, controllers, conditions, out, workers, backend="local"):
     from decentral.api import sweep
+    from decentral.conditions import get_condition
+    from decentral.scenario import load_scenario
+    from decentral.storage import prepare_output_dir
+
+    scenario = load_scenario(scenario)  # bad input fails here, before any work starts
+    for name in conditions or []:
+        get_condition(name)
+    if out is not None:
+        prepare_output_dir(out)
 
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TimeElapsedColumn(), TextColumn("{task.fields[last]}"))

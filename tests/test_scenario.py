@@ -1,0 +1,62 @@
+import pytest
+
+from decentral import ScenarioError, UnknownNameError, load_scenario
+from decentral.scenario import available_scenarios, parse_scenario
+
+
+def test_the_paper_protocol_ships():
+    paper = load_scenario("paper")
+    assert paper.targets == {"p1": (0.4, -0.6, 0.5), "p2": (0.3, 2.0, 0.7), "p3": (-2.0, -1.0, 0.4)}
+    assert paper.repetitions == 10 and paper.jitter == 0.5 and paper.duration == 40.0
+    assert paper.conditions == ("nominal", "disabled_arm", "perturbed_start")
+    assert {"paper", "quick", "faults"} <= set(available_scenarios())
+
+
+def test_jitter_is_uniform_in_the_box_seeded_and_shared_by_controllers():
+    paper = load_scenario("paper")
+    episodes = paper.episodes(["a", "b"])
+    assert len(episodes) == 2 * 3 * 3 * 10
+    by_controller = {}
+    for e in episodes:
+        by_controller.setdefault(e.controller, []).append((e.condition, e.target, e.seed))
+        offset = [t - c for t, c in zip(e.target, paper.targets[e.target_label], strict=True)]
+        assert all(abs(o) <= 0.25 for o in offset)
+    assert by_controller["a"] == by_controller["b"]
+    assert len({e.target for e in episodes}) == 30
+    assert [e.key for e in load_scenario("paper").episodes(["a"])] == [
+        e.key for e in episodes if e.controller == "a"
+    ]
+
+
+def test_scenario_from_a_path_with_custom_targets(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text('name = "mine"\ntargets = {far = [3.0, 0.0, 0.5]}\nrepetitions = 2\n')
+    scenario = load_scenario(path)
+    assert scenario.targets == {"far": (3.0, 0.0, 0.5)} and scenario.source == str(path)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name = ", "not valid TOML"),
+        ('name = "x"\nrepetitons = 3', "unknown field 'repetitons'"),
+        ('name = "x"\nrepetitions = "ten"', "field 'repetitions' must be int"),
+        ('name = "x"\nrepetitions = 0', "field 'repetitions' = 0 out of range"),
+        ('name = "x"\njitter = -1.0', "field 'jitter'"),
+        ('name = "x"\nduration = nan', "field 'duration'"),
+        ('name = "x"\ntargets = ["p9"]', "unknown target 'p9'"),
+        ('name = "x"\ntargets = {a = [1.0, 2.0]}', "targets.a' must be 3 finite numbers"),
+        ('name = "x"\ntargets = {a = [1.0, 2.0, inf]}', "targets.a' must be 3 finite numbers"),
+        ('name = "x"\nconditions = ["nominal", "melted"]', "unknown condition 'melted'"),
+        ("repetitions = 2", "missing required field 'name'"),
+    ],
+)
+def test_malformed_scenarios_name_file_and_field(text, message):
+    with pytest.raises(ScenarioError, match=message) as info:
+        parse_scenario(text, source="bad.toml")
+    assert str(info.value).startswith("bad.toml: ")
+
+
+def test_unknown_scenario_name():
+    with pytest.raises(UnknownNameError, match="unknown scenario 'nope'; accepted: faults, paper"):
+        load_scenario("nope")
