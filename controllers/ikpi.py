@@ -75,7 +75,10 @@ class _MinkIK:
             base_y=LIMITS.base_velocity[0],
             base_yaw=LIMITS.base_velocity[1],
         )
-        self.limits = [mink.ConfigurationLimit(self.model), mink.VelocityLimit(self.model, velocities)]
+        self.limits = [
+            mink.ConfigurationLimit(self.model),
+            mink.VelocityLimit(self.model, velocities),
+        ]
         if freeze_base:
             base_dofs = [self.model.joint(n).dofadr[0] for n in spec.BASE_JOINTS]
             self.constraints = [mink.DofFreezingTask(self.model, dof_indices=base_dofs)]
@@ -194,7 +197,9 @@ class ArmIKPI(Controller):
 
     def __init__(self, kp: float = 1.5, ki: float = 0.5, posture_cost: float = 1e-2) -> None:
         self.pi = CartesianPI(kp=kp, ki=ki)
-        self.ik = _MinkIK(position_cost=[0.0, 0.0, 1.0], posture_cost=posture_cost, freeze_base=True)
+        self.ik = _MinkIK(
+            position_cost=[0.0, 0.0, 1.0], posture_cost=posture_cost, freeze_base=True
+        )
         self._arm_v = mjm.index("arm_qvel")
         self.failures = 0
         self.dt = 0.05  # until reset() gives the task's control period

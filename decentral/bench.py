@@ -72,8 +72,15 @@ def ikpi_overhead(steps: int = 400) -> dict[str, float]:
     act_time = (time.perf_counter() - t0) / steps
     t0 = time.perf_counter()
     for _ in recorded:
-        mink.solve_ik(ik.configuration, [ik.ee_task, ik.posture_task], world.control_dt, SOLVER,
-                      damping=1e-6, limits=ik.limits, constraints=ik.constraints)
+        mink.solve_ik(
+            ik.configuration,
+            [ik.ee_task, ik.posture_task],
+            world.control_dt,
+            SOLVER,
+            damping=1e-6,
+            limits=ik.limits,
+            constraints=ik.constraints,
+        )
     bare_time = (time.perf_counter() - t0) / steps
     return {
         "ikpi_step_us": act_time * 1e6,

@@ -106,7 +106,9 @@ def run(
 
         result, _ = record_episode(team, xyz, condition, seed, duration, control_dt, path=video)
     else:
-        result = run_episode(team, xyz, condition, seed=seed, duration=duration, control_dt=control_dt)
+        result = run_episode(
+            team, xyz, condition, seed=seed, duration=duration, control_dt=control_dt
+        )
     table = Table(title=f"{controller} | {result.condition} | {label} {result.target}")
     table.add_column("metric")
     table.add_column("value", justify="right")
@@ -115,13 +117,23 @@ def run(
         table.add_row(key, _fmt(value))
     for key, value in result.controller_stats.items():
         table.add_row(key, _fmt(value, 1))
-    table.add_row("controller time / step (ms)", _fmt(result.timing["controller_time_mean"] * 1e3, 3))
+    table.add_row(
+        "controller time / step (ms)", _fmt(result.timing["controller_time_mean"] * 1e3, 3)
+    )
     console.print(table)
     if folder:
-        config = dict(controller=controller, condition=condition, target=result.target, seed=seed,
-                      duration=duration, control_dt=control_dt)
+        config = dict(
+            controller=controller,
+            condition=condition,
+            target=result.target,
+            seed=seed,
+            duration=duration,
+            control_dt=control_dt,
+        )
         result.trace.to_csv(folder / "trace.csv")
-        write_json_atomic(folder / "result.json", {**result.to_dict(), "provenance": provenance(**config)})
+        write_json_atomic(
+            folder / "result.json", {**result.to_dict(), "provenance": provenance(**config)}
+        )
         plot_distance(
             [(controller, result.trace.time, result.trace.distance)],
             folder / "distance.png",
@@ -147,8 +159,13 @@ def _sweep_with_progress(scenario, controllers, conditions, out, workers, backen
     if out is not None:
         prepare_output_dir(out)
 
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TimeElapsedColumn(), TextColumn("{task.fields[last]}"))
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.fields[last]}"),
+    )
     with Progress(*columns, console=err) as bar:
         task = bar.add_task("episodes", total=None, last="")
 
@@ -159,23 +176,44 @@ def _sweep_with_progress(scenario, controllers, conditions, out, workers, backen
             mark = "ok" if row.get("status") == "ok" else "FAILED"
             bar.update(task, advance=1, last=f"{row['controller']} {row['condition']} {mark}")
 
-        return sweep(scenario, controllers=controllers, conditions=conditions, out=out,
-                     workers=workers, progress=progress, backend=backend)
+        return sweep(
+            scenario,
+            controllers=controllers,
+            conditions=conditions,
+            out=out,
+            workers=workers,
+            progress=progress,
+            backend=backend,
+        )
 
 
 def _print_summary(rows: list[dict]) -> None:
     from decentral.metrics import summarize
 
     table = Table(title="summary (mean ± 95 % CI)")
-    for col in ("controller", "condition", "n", "failed", "final distance [m]", "gap to optimum [m]",
-                "success", "diverged", "degradation [m]"):
+    for col in (
+        "controller",
+        "condition",
+        "n",
+        "failed",
+        "final distance [m]",
+        "gap to optimum [m]",
+        "success",
+        "diverged",
+        "degradation [m]",
+    ):
         table.add_column(col)
     for e in summarize(rows):
         table.add_row(
-            e["controller"], e["condition"], str(e["episodes"]), str(e["failed"]),
+            e["controller"],
+            e["condition"],
+            str(e["episodes"]),
+            str(e["failed"]),
             f"{_fmt(e['final_distance'])} ± {_fmt(e['final_distance_ci95'])}",
             f"{_fmt(e['gap_to_optimum'])} ± {_fmt(e['gap_to_optimum_ci95'])}",
-            _fmt(e["success_rate"], 2), str(e["diverged"]), _fmt(e["degradation"]),
+            _fmt(e["success_rate"], 2),
+            str(e["diverged"]),
+            _fmt(e["degradation"]),
         )
     console.print(table)
     failed = [r for r in rows if r.get("status") != "ok"]
@@ -184,14 +222,24 @@ def _print_summary(rows: list[dict]) -> None:
 
 
 def _csv(value: str | None) -> list[str] | None:
-    return [v.strip() for v in value.split(";" if "=" in value else ",") if v.strip()] if value else None
+    return (
+        [v.strip() for v in value.split(";" if "=" in value else ",") if v.strip()]
+        if value
+        else None
+    )
 
 
 @app.command("sweep")
 def sweep_cmd(
-    scenario: Annotated[str, typer.Argument(help="scenario name (see `decentral list`) or .toml path")],
-    controllers: Annotated[str | None, typer.Option(help="comma-separated controllers (default: the scenario's)")] = None,
-    conditions: Annotated[str | None, typer.Option(help="comma-separated subset of conditions")] = None,
+    scenario: Annotated[
+        str, typer.Argument(help="scenario name (see `decentral list`) or .toml path")
+    ],
+    controllers: Annotated[
+        str | None, typer.Option(help="comma-separated controllers (default: the scenario's)")
+    ] = None,
+    conditions: Annotated[
+        str | None, typer.Option(help="comma-separated subset of conditions")
+    ] = None,
     out: Annotated[Path | None, typer.Option(help="results folder (resumable)")] = None,
     workers: Annotated[int, typer.Option(help="parallel worker processes")] = 1,
     backend: Annotated[str, typer.Option(help="local | ray")] = "local",
@@ -199,20 +247,26 @@ def sweep_cmd(
     """Run a scenario over many controllers and episodes; print a summary table."""
     if workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
-    rows = _sweep_with_progress(scenario, _csv(controllers), _csv(conditions), out, workers, backend)
+    rows = _sweep_with_progress(
+        scenario, _csv(controllers), _csv(conditions), out, workers, backend
+    )
     _print_summary(rows)
     if out:
         console.print(f"results in {out}/episodes/*.json")
 
 
 @app.command()
-def report(results: Annotated[Path, typer.Argument(help="a results folder written by sweep/bench")]) -> None:
+def report(
+    results: Annotated[Path, typer.Argument(help="a results folder written by sweep/bench")],
+) -> None:
     """Write report.md / report.html / figures for a results folder."""
     from decentral.report import write_report
     from decentral.sweep import load_rows
 
     if not (results / "episodes").is_dir():
-        raise ConfigError(f"{results} holds no episodes/ folder; give a folder written by `decentral sweep --out`")
+        raise ConfigError(
+            f"{results} holds no episodes/ folder; give a folder written by `decentral sweep --out`"
+        )
     paths = write_report(results)
     _print_summary(load_rows(results))
     console.print("wrote " + ", ".join(str(p) for p in paths.values()))

@@ -134,9 +134,9 @@ class Condition:
 
     def __add__(self, other: Condition) -> Condition:
         return Condition(
-            f"{self.name}+{other.name}", self.faults + other.faults, "; ".join(
-                d for d in (self.description, other.description) if d
-            )
+            f"{self.name}+{other.name}",
+            self.faults + other.faults,
+            "; ".join(d for d in (self.description, other.description) if d),
         )
 
 

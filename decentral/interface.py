@@ -86,7 +86,9 @@ class Team:
                         f"{label} drives unknown agent {agent!r}; agents: {', '.join(AGENT_NAMES)}"
                     )
                 if agent in owner:
-                    raise ConfigError(f"agent {agent!r} is driven by both {owner[agent]} and {label}")
+                    raise ConfigError(
+                        f"agent {agent!r} is driven by both {owner[agent]} and {label}"
+                    )
                 owner[agent] = label
                 obs_set.of(agent)  # fails early if the set does not cover the agent
             self._members.append((controller, [(a, obs_set) for a in agents]))

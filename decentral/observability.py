@@ -68,7 +68,7 @@ class ObservationSet:
 class Observation(Mapping[str, np.ndarray]):
     """A read-only view of the signals one agent is allowed to see."""
 
-    __slots__ = ("_signals", "_allowed", "_agent", "_set")
+    __slots__ = ("_agent", "_allowed", "_set", "_signals")
 
     def __init__(self, signals: Mapping[str, np.ndarray], obs_set: ObservationSet, agent: str):
         self._signals = signals

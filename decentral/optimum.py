@@ -55,7 +55,9 @@ def geometric_optimum(target: np.ndarray, condition: Condition, initial: Initial
     for arm_start in starts:
         base_start = target - kin.arm_only_ee_position(initial.arm_q)
         base0 = np.array([base_start[0], base_start[1], 0.0]) if base_free else np.zeros(0)
-        x0 = np.concatenate((base0, np.clip(arm_start, LIMITS.arm_lower, LIMITS.arm_upper)[arm_free]))
+        x0 = np.concatenate(
+            (base0, np.clip(arm_start, LIMITS.arm_lower, LIMITS.arm_upper)[arm_free])
+        )
         x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
         fit = least_squares(residual, x0, bounds=(lower, upper), xtol=1e-12, ftol=1e-12)
         best = min(best, float(np.linalg.norm(fit.fun)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import platform
 import subprocess
@@ -9,18 +10,27 @@ from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-_PACKAGES = ("decentral", "numpy", "scipy", "mujoco", "pin", "mink", "qpsolvers", "daqp",
-             "casadi", "torch", "example-robot-data")
+_PACKAGES = (
+    "decentral",
+    "numpy",
+    "scipy",
+    "mujoco",
+    "pin",
+    "mink",
+    "qpsolvers",
+    "daqp",
+    "casadi",
+    "torch",
+    "example-robot-data",
+)
 
 
 @functools.cache
 def _static() -> dict:
     versions = {}
     for name in _PACKAGES:
-        try:
+        with contextlib.suppress(PackageNotFoundError):
             versions[name] = version(name)
-        except PackageNotFoundError:
-            pass
     return {
         "versions": versions,
         "python": platform.python_version(),

@@ -12,6 +12,7 @@ controllers that the core composes into a :class:`~decentral.interface.Team`.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib
 from collections.abc import Callable
@@ -37,11 +38,15 @@ def _load_factory(spec: str) -> Callable[..., Any]:
         try:
             module = importlib.import_module(module_name)
         except ImportError as exc:
-            raise ConfigError(f"cannot import module {module_name!r} for controller {spec!r}: {exc}")
+            raise ConfigError(
+                f"cannot import module {module_name!r} for controller {spec!r}: {exc}"
+            ) from None
         try:
             return getattr(module, attr)
         except AttributeError:
-            raise ConfigError(f"module {module_name!r} has no {attr!r} (controller {spec!r})") from None
+            raise ConfigError(
+                f"module {module_name!r} has no {attr!r} (controller {spec!r})"
+            ) from None
     registered = available_controllers()
     if spec not in registered:
         raise UnknownNameError("controller", spec, [*sorted(registered), "package.module:Class"])
@@ -63,10 +68,8 @@ def _instances(spec: str, params: dict[str, Any]) -> list[Any]:
     made = list(made) if isinstance(made, (list, tuple)) else [made]
     for m in made:
         if not hasattr(m, "name"):
-            try:
+            with contextlib.suppress(AttributeError):
                 m.name = spec
-            except AttributeError:
-                pass
     return made
 
 

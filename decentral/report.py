@@ -158,8 +158,9 @@ def _plot_grid(rows: Sequence[dict[str, Any]], conditions: list[str], path: Path
                 ax.plot(time, mean, color=colours[name], lw=1.4, label=f"{name} (n={len(series)})")
                 ax.fill_between(time, mean - half, mean + half, color=colours[name], alpha=0.2)
             optima = [_num(r["metrics"]["optimum"]) for r in cell if r.get("metrics")]
-            if optima and np.isfinite(np.nanmean(optima)):
-                ax.axhline(np.nanmean(optima), ls="--", c="k", lw=0.8, label="geometric optimum")
+            optima = [v for v in optima if math.isfinite(v)]
+            if optima:  # targets are jittered: the cell's mean optimum
+                ax.axhline(np.mean(optima), ls="--", c="k", lw=0.8, label="geometric optimum")
             ax.set_title(f"{cond} · {label}", fontsize=9)
             ax.grid(alpha=0.3)
             if j == 0:

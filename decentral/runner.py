@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time as _time
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -47,12 +50,44 @@ def check_target(target: Any) -> np.ndarray:
     try:
         value = np.asarray(target, dtype=float)
     except (TypeError, ValueError):
-        raise ConfigError(f"target {target!r} is not numeric; expected three floats x, y, z") from None
+        raise ConfigError(
+            f"target {target!r} is not numeric; expected three floats x, y, z"
+        ) from None
     if value.shape != (3,):
         raise ConfigError(f"target has shape {value.shape}; expected three floats x, y, z")
     if not np.all(np.isfinite(value)):
         raise ConfigError(f"target {value.tolist()} is not finite; expected three finite floats")
     return value
+
+
+DEFAULT_STEP_TIMEOUT = 5.0  # s of wall clock for one controller step
+
+
+class _EpisodeTimeout(BaseException):
+    """Raised by the watchdog; a BaseException so controllers' ``except Exception`` miss it."""
+
+
+@contextlib.contextmanager
+def _watchdog(seconds: float | None):
+    usable = (
+        seconds is not None
+        and hasattr(signal, "setitimer")
+        and threading.current_thread() is threading.main_thread()
+    )
+    if not usable:
+        yield
+        return
+
+    def expire(signum, frame):
+        raise _EpisodeTimeout
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def run_episode(
@@ -64,15 +99,27 @@ def run_episode(
     control_dt: float = DEFAULT_CONTROL_DT,
     success_tol: float = DEFAULT_SUCCESS_TOL,
     world: World | None = None,
+    step_timeout: float | None = DEFAULT_STEP_TIMEOUT,
+    episode_timeout: float | None = None,
 ) -> EpisodeResult:
     """Run one episode. Controller and simulation failures end it early as ``"failed"``
-    with the reason; what was traced until then is kept."""
+    with the reason; what was traced until then is kept.
+
+    ``step_timeout``: a controller step slower than this [s] fails the episode.
+    ``episode_timeout``: wall-clock watchdog [s] that interrupts a hung controller (needs
+    the main thread of a Unix process; otherwise only ``step_timeout`` applies).
+    """
     target = check_target(target)
     condition = get_condition(condition)
-    if duration <= 0:
-        raise ConfigError(f"duration {duration} must be > 0 seconds")
-    world = world or World(condition, control_dt)
-    steps = int(round(duration / world.control_dt))
+    if not duration > 0 or not np.isfinite(duration):
+        raise ConfigError(f"duration {duration} must be a finite number of seconds > 0")
+    if world is None:
+        world = World(condition, control_dt)
+    elif world.condition.name != condition.name:
+        raise ConfigError(
+            f"world runs {world.condition.name!r} but the episode asks {condition.name!r}"
+        )
+    steps = round(duration / world.control_dt)
     trace = Trace.allocate(steps)
     started = _time.perf_counter()
     signals = world.reset(target, seed)
@@ -80,15 +127,23 @@ def run_episode(
     status, reason = "ok", ""
     loop_started = _time.perf_counter()
     try:
-        team.reset(Task(target.copy(), world.control_dt, duration, seed))
-        loop_started = _time.perf_counter()  # loop_time excludes the team's reset
-        for k in range(steps):
-            t0 = _time.perf_counter()
-            commands = team.act(signals)
-            elapsed = _time.perf_counter() - t0
-            signals = world.step(commands)
-            trace.record_commands(k, commands, world.applied, elapsed, team.status())
-            trace.record_state(k + 1, world.time, world.last_true)
+        with _watchdog(episode_timeout):
+            team.reset(Task(target.copy(), world.control_dt, duration, seed))
+            loop_started = _time.perf_counter()  # loop_time excludes the team's reset
+            for k in range(steps):
+                t0 = _time.perf_counter()
+                commands = team.act(signals)
+                elapsed = _time.perf_counter() - t0
+                if step_timeout is not None and elapsed > step_timeout:
+                    raise ControllerError(
+                        f"{team.name} took {elapsed:.2f} s for one step at t = {world.time:.2f} s;"
+                        f" the limit is {step_timeout:g} s"
+                    )
+                signals = world.step(commands)
+                trace.record_commands(k, commands, world.applied, elapsed, team.status())
+                trace.record_state(k + 1, world.time, world.last_true)
+    except _EpisodeTimeout:
+        status, reason = "failed", f"episode exceeded its {episode_timeout:g} s wall-clock limit"
     except (ControllerError, SimulationError) as exc:
         status, reason = "failed", str(exc)
     except DecentralError as exc:

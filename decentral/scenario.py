@@ -19,13 +19,13 @@ from __future__ import annotations
 
 import hashlib
 import math
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomllib
 
 from decentral.conditions import get_condition
 from decentral.errors import ConfigError, ScenarioError, UnknownNameError
@@ -65,8 +65,17 @@ class EpisodeSpec:
     @property
     def key(self) -> str:
         text = repr(
-            (self.controller, self.condition, self.target_label, self.target, self.repetition,
-             self.seed, self.duration, self.control_dt, self.success_tol)
+            (
+                self.controller,
+                self.condition,
+                self.target_label,
+                self.target,
+                self.repetition,
+                self.seed,
+                self.duration,
+                self.control_dt,
+                self.success_tol,
+            )
         )
         slug = f"{self.controller}__{self.condition}__{self.target_label}__r{self.repetition}"
         slug = "".join(c if c.isalnum() or c in "-_." else "-" for c in slug)
@@ -99,7 +108,9 @@ class Scenario:
         return tuple(float(v) for v in moved)
 
     def episode_seed(self, label: str, repetition: int) -> int:
-        return int(np.random.SeedSequence([self.seed, _stable(label), repetition]).generate_state(1)[0])
+        return int(
+            np.random.SeedSequence([self.seed, _stable(label), repetition]).generate_state(1)[0]
+        )
 
     def episodes(self, controllers: list[str] | None = None) -> list[EpisodeSpec]:
         names = list(controllers or self.controllers)
@@ -153,7 +164,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
     unknown = sorted(set(raw) - set(_FIELDS))
     if unknown:
-        raise ScenarioError(f"{source}: unknown field {unknown[0]!r}; accepted: {', '.join(_FIELDS)}")
+        raise ScenarioError(
+            f"{source}: unknown field {unknown[0]!r}; accepted: {', '.join(_FIELDS)}"
+        )
     values: dict[str, Any] = {}
     for key, (kind, default) in _FIELDS.items():
         if key not in raw:
@@ -163,7 +176,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
             continue
         value = raw[key]
         if isinstance(value, bool) or not isinstance(value, kind):
-            names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+            names = (
+                kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+            )
             raise ScenarioError(f"{source}: field {key!r} must be {names}, got {value!r}")
         values[key] = value
     values["targets"] = _targets(values["targets"], source)
@@ -209,7 +224,9 @@ def _targets(value: Any, source: str) -> dict[str, tuple[float, float, float]]:
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in xyz)
             or not all(math.isfinite(v) for v in xyz)
         ):
-            raise ScenarioError(f"{source}: field 'targets.{label}' must be 3 finite numbers, got {xyz!r}")
+            raise ScenarioError(
+                f"{source}: field 'targets.{label}' must be 3 finite numbers, got {xyz!r}"
+            )
         out[str(label)] = tuple(float(v) for v in xyz)
     if not out:
         raise ScenarioError(f"{source}: field 'targets' is empty; give at least one target")
@@ -227,7 +244,9 @@ def _check_ranges(values: dict[str, Any], source: str) -> None:
     }
     for key, (ok, accepted) in checks.items():
         if not ok or (isinstance(values[key], float) and not math.isfinite(values[key])):
-            raise ScenarioError(f"{source}: field {key!r} = {values[key]!r} out of range; accepted: {accepted}")
+            raise ScenarioError(
+                f"{source}: field {key!r} = {values[key]!r} out of range; accepted: {accepted}"
+            )
     if not values["conditions"]:
         raise ScenarioError(f"{source}: field 'conditions' is empty")
     if not values["controllers"]:

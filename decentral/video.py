@@ -6,16 +6,15 @@ and keeps the target in view; the target is the model's red mocap sphere and the
 end-effector's path is drawn as a thin orange trail.
 
 Rendering needs an OpenGL context: EGL by default (headless; Debian packages ``libegl1`` and
-``libgl1-mesa-dri``), or whatever ``MUJOCO_GL`` names (``egl``, ``osmesa``, ``glfw``).
+``libgl1-mesa-dri``), or whatever ``MUJOCO_GL`` names (``egl``, ``osmesa``, ``glfw``). The
+context is made here, not by ``mujoco.Renderer``: mujoco reads ``MUJOCO_GL`` when imported,
+which decentral does before this module could set it.
 """
 
 from __future__ import annotations
 
 import itertools
 import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # read by mujoco at import, where not imported yet
-
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any

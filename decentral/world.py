@@ -50,7 +50,7 @@ class World:
                 f"{self.model.opt.timestep}"
             )
         self.control_dt = control_dt
-        self.substeps = int(round(substeps))
+        self.substeps = round(substeps)
         self._base_qpos = mjm.span("base_qpos")
         self._base_qvel = mjm.span("base_qvel")
         self._arm_qpos = mjm.span("arm_qpos")
@@ -125,7 +125,9 @@ class World:
             arm = LIMITS.clip_arm_velocity(commands.get("arm", _ZERO_ARM))
             if self._locked:
                 arm[self._locked] = 0.0
-            self.arm_reference = LIMITS.clip_arm_position(self.arm_reference + arm * self.control_dt)
+            self.arm_reference = LIMITS.clip_arm_position(
+                self.arm_reference + arm * self.control_dt
+            )
         ctrl[self._arm_ctrl] = self.arm_reference
         return {"base": self.base_command, "arm": arm}
 
@@ -170,13 +172,10 @@ class World:
         # the sum of a non-finite state is non-finite: one reduction instead of two
         if self._warning_counts.sum() > self._warnings or not math.isfinite(self.data.qpos.sum()):
             kinds = [
-                mujoco.mjtWarning(i).name
-                for i, w in enumerate(self.data.warning)
-                if w.number > 0
+                mujoco.mjtWarning(i).name for i, w in enumerate(self.data.warning) if w.number > 0
             ]
             raise SimulationError(
                 f"simulation unstable at t = {self.time:.2f} s (MuJoCo warnings: "
                 f"{', '.join(kinds) or 'none'}; non-finite state: "
                 f"{not np.all(np.isfinite(self.data.qpos))})"
             )
-

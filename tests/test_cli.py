@@ -25,9 +25,21 @@ def test_list_shows_controllers_conditions_and_scenarios(monkeypatch, capsys):
 
 
 def test_run_writes_trace_result_and_plot(monkeypatch, capsys, tmp_path):
-    code, out, _ = _cli(monkeypatch, capsys, "run", "--controller", "ikpi-decentralized",
-                        "--condition", "disabled_arm", "--target", "0.4,-0.6,0.5",
-                        "--duration", "3", "--out", str(tmp_path / "r"))
+    code, out, _ = _cli(
+        monkeypatch,
+        capsys,
+        "run",
+        "--controller",
+        "ikpi-decentralized",
+        "--condition",
+        "disabled_arm",
+        "--target",
+        "0.4,-0.6,0.5",
+        "--duration",
+        "3",
+        "--out",
+        str(tmp_path / "r"),
+    )
     assert code == 0 and "gap_to_optimum" in out
     result = json.loads((tmp_path / "r" / "result.json").read_text())
     assert result["condition"] == "disabled_arm" and "versions" in result["provenance"]
@@ -39,8 +51,14 @@ def test_run_writes_trace_result_and_plot(monkeypatch, capsys, tmp_path):
 def test_sweep_prints_a_summary_and_resumes(monkeypatch, capsys, tmp_path):
     scenario = tmp_path / "s.toml"
     scenario.write_text('name = "s"\ntargets = ["p1"]\nconditions = ["nominal"]\nduration = 1.0\n')
-    args = ("sweep", str(scenario), "--controllers", "ikpi-centralized,ikpi-decentralized",
-            "--out", str(tmp_path / "res"))
+    args = (
+        "sweep",
+        str(scenario),
+        "--controllers",
+        "ikpi-centralized,ikpi-decentralized",
+        "--out",
+        str(tmp_path / "res"),
+    )
     code, out, _ = _cli(monkeypatch, capsys, *args)
     assert code == 0 and "ikpi-decentralized" in out and "summary" in out
     assert len(list((tmp_path / "res" / "episodes").glob("*.json"))) == 2

@@ -23,5 +23,5 @@ def test_bad_condition_names_and_faults():
         get_condition("nominal+broken")
     with pytest.raises(UnknownNameError, match="unknown agent 'wheel'"):
         DisableAgent("wheel")
-    with pytest.raises(ConfigError, match="0..6"):
+    with pytest.raises(ConfigError, match=r"0\.\.6"):
         LockJoint(9)

@@ -36,9 +36,13 @@ def _row(controller, condition, final, status="ok"):
 
 
 def test_summarize_reports_degradation_against_nominal_and_counts_failures():
-    rows = [_row("a", "nominal", 0.01), _row("a", "nominal", 0.03),
-            _row("a", "disabled_arm", 0.5), _row("a", "disabled_arm", 0.7),
-            _row("a", "disabled_arm", 0.0, status="failed")]
+    rows = [
+        _row("a", "nominal", 0.01),
+        _row("a", "nominal", 0.03),
+        _row("a", "disabled_arm", 0.5),
+        _row("a", "disabled_arm", 0.7),
+        _row("a", "disabled_arm", 0.0, status="failed"),
+    ]
     table = {e["condition"]: e for e in summarize(rows)}
     assert table["nominal"]["degradation"] == 0.0
     assert math.isclose(table["disabled_arm"]["degradation"], 0.6 - 0.02)

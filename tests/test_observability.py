@@ -22,8 +22,11 @@ def test_local_sets_follow_the_paper():
 
 
 def test_vector_concatenates_in_declared_order():
-    signals = {"base_pose": np.array([1.0, 2, 3]), "ee_pos": np.array([4.0, 5, 6]),
-               "target": np.array([7.0, 8, 9])}
+    signals = {
+        "base_pose": np.array([1.0, 2, 3]),
+        "ee_pos": np.array([4.0, 5, 6]),
+        "target": np.array([7.0, 8, 9]),
+    }
     obs = Observation(signals, get_observation_set("local"), "base")
     assert obs.vector().tolist() == list(range(1, 10))
     assert list(obs) == ["base_pose", "ee_pos", "target"]

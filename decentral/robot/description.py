@@ -29,7 +29,9 @@ def _xyz(values) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
-def _link(name: str, mass: float, inertia, geometry: ET.Element | None, origin="0 0 0", rpy="0 0 0"):
+def _link(
+    name: str, mass: float, inertia, geometry: ET.Element | None, origin="0 0 0", rpy="0 0 0"
+):
     link = ET.Element("link", name=name)
     if mass > 0:
         inertial = ET.SubElement(link, "inertial")
@@ -37,7 +39,14 @@ def _link(name: str, mass: float, inertia, geometry: ET.Element | None, origin="
         ET.SubElement(inertial, "mass", value=repr(mass))
         ixx, iyy, izz = inertia
         ET.SubElement(
-            inertial, "inertia", ixx=repr(ixx), iyy=repr(iyy), izz=repr(izz), ixy="0", ixz="0", iyz="0"
+            inertial,
+            "inertia",
+            ixx=repr(ixx),
+            iyy=repr(iyy),
+            izz=repr(izz),
+            ixy="0",
+            ixz="0",
+            iyz="0",
         )
     if geometry is not None:
         for tag in ("visual", "collision"):
@@ -80,7 +89,9 @@ def _husky_elements() -> list[ET.Element]:
             )
             inertia = _cylinder_inertia(spec.WHEEL_MASS, spec.WHEEL_RADIUS, spec.WHEEL_WIDTH)
             elements.append(
-                _link(name, spec.WHEEL_MASS, inertia, cylinder, rpy=_xyz((1.5707963267948966, 0, 0)))
+                _link(
+                    name, spec.WHEEL_MASS, inertia, cylinder, rpy=_xyz((1.5707963267948966, 0, 0))
+                )
             )
             xyz = (fx * spec.WHEELBASE / 2, fy * spec.TRACK / 2, 0.0)
             elements.append(_fixed_joint(f"{name}_joint", spec.BASE_LINK, name, xyz))
@@ -109,7 +120,9 @@ def composed_urdf() -> str:
     robot.extend(_husky_elements())
     panda = panda_urdf_tree().getroot()
     robot.extend(list(panda))
-    robot.append(_fixed_joint("arm_mount_joint", spec.BASE_LINK, spec.ARM_ROOT_LINK, spec.ARM_MOUNT_XYZ))
+    robot.append(
+        _fixed_joint("arm_mount_joint", spec.BASE_LINK, spec.ARM_ROOT_LINK, spec.ARM_MOUNT_XYZ)
+    )
     ET.indent(robot)
     return ET.tostring(robot, encoding="unicode")
 
