@@ -34,7 +34,7 @@ from decentral.world import World
 APT_PACKAGES = "libegl1 libgl1-mesa-dri"
 _TRAIL_RGBA = np.array([1.0, 0.55, 0.0, 1.0], dtype=np.float32)
 _TRAIL_WIDTH = 0.008  # m
-_TRAIL_STEP = 0.005  # m between trail points
+_TRAIL_STEP = 0.02  # m between trail points (each segment is a geom to draw)
 
 
 def _gl_context_class(backend: str) -> Callable[[int, int], Any]:
@@ -69,6 +69,7 @@ class Offscreen:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self.context)
         self.model, self.width, self.height = model, width, height
         self.scene = mujoco.MjvScene(model, maxgeom=model.ngeom + 5000)
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # ~10x faster in software GL
         self.option = mujoco.MjvOption()
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE

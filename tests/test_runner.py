@@ -1,0 +1,66 @@
+import time
+
+import numpy as np
+import pytest
+from plugins import DriveForward
+
+from decentral import ConfigError, Team, World, run_episode
+from decentral.errors import SimulationError
+
+
+class Slow(DriveForward):
+    def act(self, obs):
+        time.sleep(0.05)
+        return super().act(obs)
+
+
+class Hangs(DriveForward):
+    def act(self, obs):
+        try:
+            time.sleep(30)
+        except Exception:  # a controller that swallows everything still gets stopped
+            pass
+        return super().act(obs)
+
+
+def test_a_slow_controller_fails_the_episode_with_the_limit_named():
+    result = run_episode(Team([Slow()]), [1, 0, 0.5], duration=1.0, step_timeout=0.01)
+    assert result.status == "failed"
+    assert "for one step" in result.reason and "the limit is 0.01 s" in result.reason
+
+
+def test_a_hung_controller_is_stopped_by_the_watchdog():
+    started = time.perf_counter()
+    result = run_episode(Team([Hangs()]), [1, 0, 0.5], duration=1.0, episode_timeout=0.5)
+    assert time.perf_counter() - started < 5
+    assert result.status == "failed" and "wall-clock limit" in result.reason
+
+
+def test_an_exploding_simulation_is_a_failed_episode():
+    class Explodes(DriveForward):
+        def __init__(self, world):
+            self.world = world
+
+        def act(self, obs):
+            self.world.data.qvel[:] = 1e200  # the physics blows up on the next step
+            return super().act(obs)
+
+    world = World("nominal")
+    result = run_episode(Team([Explodes(world)]), [1, 0, 0.5], duration=1.0, world=world)
+    assert result.status == "failed" and "simulation unstable" in result.reason
+    with pytest.raises(SimulationError):
+        world.data.qpos[:] = np.nan
+        world._check_stable()
+
+
+@pytest.mark.parametrize("target", [[1, 2], [1, 2, np.nan], ["a", 1, 2], [1, 2, np.inf]])
+def test_bad_targets_are_refused_before_anything_runs(target):
+    with pytest.raises(ConfigError, match="target"):
+        run_episode(Team([DriveForward()]), target, duration=1.0)
+
+
+def test_same_seed_same_numbers():
+    a = run_episode(Team([DriveForward()]), [1, 0, 0.5], "perturbed_start", seed=7, duration=2.0)
+    b = run_episode(Team([DriveForward()]), [1, 0, 0.5], "perturbed_start", seed=7, duration=2.0)
+    assert np.array_equal(a.trace.distance, b.trace.distance)
+    assert a.initial_arm_q == b.initial_arm_q
