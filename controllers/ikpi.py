@@ -14,7 +14,8 @@ the last row being the base's non-holonomic (no side-slip) constraint, which min
   lever ``r = p_ee - p_base`` it observes and steers ``p_ee`` in the plane through
   ``d(p_ee)/dt = (cos yaw, sin yaw) v + omega * (-r_y, r_x)``; the arm sees only its joints,
   the end effector and the target -- it does not know the base's yaw, so it works on the one
-  direction yaw does not rotate: the height ``z``.
+  direction yaw does not rotate, the height ``z``, while holding the end effector's
+  horizontal offset in its own mount frame at home (so the base's lever stays long).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import qpsolvers
 from decentral.controllers.pi import CartesianPI
 from decentral.interface import Controller, Task
 from decentral.observability import Observation
-from decentral.robot import LIMITS, spec
+from decentral.robot import LIMITS, Kinematics, spec
 from decentral.robot import mujoco_model as mjm
 
 SOLVER = "daqp"
@@ -189,18 +190,33 @@ class BaseIKPI(Controller):
 
 
 class ArmIKPI(Controller):
-    """The arm agent: moves the end-effector height to the target's with mink (base frozen)."""
+    """The arm agent: moves the end-effector height to the target's with mink.
+
+    It cannot see the base, so it works in its own mount frame (base frozen at the origin):
+    the height error comes from the observed end effector and target (height is
+    yaw-invariant), and a softer task keeps the end effector's horizontal offset from the
+    base at its home value -- the lever the base controller steers with stays well
+    conditioned, and the arm never needs the base's yaw.
+    """
 
     agents = ("arm",)
     observation_set = "local"
     name = "ikpi-arm"
 
-    def __init__(self, kp: float = 1.5, ki: float = 0.5, posture_cost: float = 1e-2) -> None:
+    def __init__(
+        self,
+        kp: float = 1.5,
+        ki: float = 0.5,
+        posture_cost: float = 1e-2,
+        lever_cost: float = 0.3,
+    ) -> None:
         self.pi = CartesianPI(kp=kp, ki=ki)
         self.ik = _MinkIK(
-            position_cost=[0.0, 0.0, 1.0], posture_cost=posture_cost, freeze_base=True
+            position_cost=[lever_cost, lever_cost, 1.0], posture_cost=posture_cost, freeze_base=True
         )
         self._arm_v = mjm.index("arm_qvel")
+        self._kinematics = Kinematics()
+        self._home_offset = self._kinematics.arm_only_ee_position(spec.ARM_HOME)
         self.failures = 0
         self.dt = 0.05  # until reset() gives the task's control period
 
@@ -211,11 +227,12 @@ class ArmIKPI(Controller):
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         o = obs["arm"]
-        error = o["target"] - o["ee_pos"]
-        u = np.array([0.0, 0.0, self.pi(error * [0, 0, 1], self.dt)[2]])
+        u_z = self.pi((o["target"] - o["ee_pos"]) * [0, 0, 1], self.dt)[2]
+        here = self._kinematics.arm_only_ee_position(o["arm_q"])
+        # horizontal: back toward the home lever; vertical: the PI velocity
+        desired = np.array([*((self._home_offset[:2] - here[:2]) / self.dt), u_z])
         try:
-            # yaw is unknown to the arm; z does not depend on it, so any base pose will do
-            qdot = self.ik.solve(np.zeros(3), o["arm_q"], u, self.dt)
+            qdot = self.ik.solve(np.zeros(3), o["arm_q"], desired, self.dt)
         except mink.NoSolutionFound:
             self.failures += 1
             return {"arm": np.zeros(7)}

@@ -272,6 +272,80 @@ def report(
     console.print("wrote " + ", ".join(str(p) for p in paths.values()))
 
 
+@bench_app.command("paper")
+def bench_paper(
+    controllers: Annotated[
+        str | None, typer.Option(help="comma-separated (default: all registered)")
+    ] = None,
+    conditions: Annotated[str | None, typer.Option(help="comma-separated subset")] = None,
+    reps: Annotated[int | None, typer.Option(help="repetitions per target (paper: 10)")] = None,
+    quick: Annotated[bool, typer.Option(help="the quick variant: 3 repetitions of 20 s")] = False,
+    workers: Annotated[
+        int, typer.Option(help="parallel worker processes (default: all cores)")
+    ] = 0,
+    backend: Annotated[str, typer.Option(help="local | ray")] = "local",
+    out: Annotated[Path, typer.Option(help="results folder (resumable)")] = Path("results/paper"),
+    video: Annotated[
+        str | None, typer.Option(help="also film one episode: CONTROLLER/CONDITION/TARGET[/REP]")
+    ] = None,
+) -> None:
+    """The paper's protocol: every controller x conditions x p1-p3 x repetitions, then a report."""
+    import dataclasses
+    import os
+    import time
+
+    from decentral.report import write_report
+    from decentral.scenario import load_scenario
+
+    scenario = load_scenario("quick" if quick else "paper")
+    if reps is not None:
+        if reps < 1:
+            raise ConfigError(f"--reps must be >= 1, got {reps}")
+        scenario = dataclasses.replace(scenario, repetitions=reps)
+    if workers < 0:
+        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    workers = workers or os.cpu_count() or 1
+    started = time.perf_counter()
+    rows = _sweep_with_progress(
+        scenario, _csv(controllers), _csv(conditions), out, workers, backend
+    )
+    elapsed = time.perf_counter() - started
+    _print_summary(rows)
+    paths = write_report(out)
+    console.print(
+        f"{len(rows)} episodes in {elapsed:.1f} s with {workers} worker(s); "
+        f"report: {paths['html']} and {paths['markdown']}"
+    )
+    if video:
+        _film(scenario, video, out)
+
+
+def _film(scenario, choice: str, out: Path) -> None:
+    from decentral.registry import build_team
+    from decentral.video import record_episode
+
+    parts = choice.split("/")
+    if len(parts) not in (3, 4):
+        raise ConfigError(f"--video {choice!r}: expected CONTROLLER/CONDITION/TARGET[/REP]")
+    controller, condition, label = parts[:3]
+    rep = int(parts[3]) if len(parts) == 4 and parts[3].isdigit() else 0
+    if label not in scenario.targets:
+        raise ConfigError(f"--video target {label!r}; accepted: {', '.join(scenario.targets)}")
+    target = scenario.jittered_target(label, rep)
+    path = out / "videos" / f"{controller}_{condition}_{label}_r{rep}.mp4".replace(":", "-")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    record_episode(
+        build_team(controller),
+        target,
+        condition,
+        scenario.episode_seed(label, rep),
+        scenario.duration,
+        scenario.control_dt,
+        path=path,
+    )
+    console.print(f"video: {path}")
+
+
 @bench_app.command("loop")
 def bench_loop(seconds: float = 20.0) -> None:
     """Evaluation-loop throughput as a ratio to a bare mujoco.mj_step loop."""

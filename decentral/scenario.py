@@ -142,11 +142,17 @@ def available_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """A scenario by registered name or by file path."""
+def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
+    """A scenario by registered name or by file path (a Scenario passes through)."""
+    if isinstance(name_or_path, Scenario):
+        return name_or_path
     text = str(name_or_path)
     path = Path(text)
-    if path.suffix == ".toml" or path.exists():
+    try:
+        is_file = path.suffix == ".toml" or path.exists()
+    except OSError:  # e.g. a name too long to be a path
+        is_file = False
+    if is_file:
         if not path.is_file():
             raise ScenarioError(f"scenario file {text!r} does not exist")
         return parse_scenario(path.read_text(), source=str(path))

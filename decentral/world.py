@@ -95,6 +95,7 @@ class World:
         self.arm_reference = state.arm_q.copy()
         self.base_command = np.zeros(2)
         self.time = 0.0
+        self._steps = 0
         self._warnings = 0
         return self.signals()
 
@@ -107,7 +108,8 @@ class World:
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         for body, _ in pushes:
             self.data.xfrc_applied[body, :3] = 0.0
-        self.time += self.control_dt
+        self._steps += 1
+        self.time = self._steps * self.control_dt  # no drift from repeated addition
         self._check_stable()
         self.applied = applied
         return self.signals()

@@ -343,8 +343,7 @@ class Margins:
     w_gain_crossover: float
 
 
-def _crossings(f: Callable[[float], float], logw: np.ndarray) -> list[float]:
-    values = np.array([f(x) for x in logw])
+def _crossings(f: Callable[[float], float], logw: np.ndarray, values: np.ndarray) -> list[float]:
     idx = np.nonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)[0]
     return [brentq(f, logw[k], logw[k + 1], xtol=1e-12) for k in idx]
 
@@ -354,23 +353,25 @@ def loop_margins(
 ) -> Margins:
     r"""Margins of a SISO negative-feedback loop :math:`L(j\omega)` given as a callable.
 
+    ``loop`` maps an array of frequencies to the array of :math:`L(j\omega)`.
     GM is the smallest :math:`1/|L|` over phase crossovers (:math:`\Im L = 0`,
     :math:`\Re L < 0`); PM is the smallest :math:`180° + \angle L` over gain crossovers
     (:math:`|L| = 1`). Crossings are bracketed on a log grid and refined by Brent's method,
     so exact delays (irrational :math:`L`) are handled. ``inf`` when there is no crossing.
     """
     logw = np.linspace(np.log10(w_min), np.log10(w_max), n)
+    grid = np.asarray(loop(10.0**logw)).ravel()
 
     def at(x: float) -> complex:
         return complex(np.asarray(loop(np.array([10.0**x]))).ravel()[0])
 
     gm, w_pc = np.inf, np.nan
-    for x in _crossings(lambda x: at(x).imag, logw):
+    for x in _crossings(lambda x: at(x).imag, logw, grid.imag):
         value = at(x)
         if value.real < 0 and 1.0 / abs(value) < gm:
             gm, w_pc = 1.0 / abs(value), 10.0**x
     pm, w_gc = np.inf, np.nan
-    for x in _crossings(lambda x: abs(at(x)) - 1.0, logw):
+    for x in _crossings(lambda x: abs(at(x)) - 1.0, logw, np.abs(grid) - 1.0):
         phase = float(np.degrees(np.angle(-at(x))))
         if phase < pm:
             pm, w_gc = phase, 10.0**x
@@ -471,6 +472,7 @@ def fault_outcome(
     pole_tol: float = 1e-7,
     settle_window: float = 50.0,
     settle_tol: float = 1e-3,
+    sim: Simulation | None = None,
 ) -> Outcome:
     """Simulate ``scenario`` and classify the outcome after the fault.
 
@@ -478,11 +480,12 @@ def fault_outcome(
     ``-pole_tol``, ``"unstable"`` if one is above ``pole_tol``, else ``"marginal"`` (a pole
     at 0: an integrator whose loop the fault cut keeps integrating a constant error).
     ``settled``: every output moved less than ``settle_tol`` over the last ``settle_window``.
+    ``sim`` reuses a :func:`simulate` result of the same arguments.
     """
     poles = closed_loop_poles(plant, ctrl, fault)
     worst = float(poles.real.max())
     verdict = "stable" if worst < -pole_tol else ("unstable" if worst > pole_tol else "marginal")
-    sim = simulate(plant, ctrl, fault, scenario)
+    sim = simulate(plant, ctrl, fault, scenario) if sim is None else sim
     window = sim.t >= sim.t[-1] - settle_window
     y_tail, u_tail = sim.y[:, window], sim.u[:, window]
     settled = bool(np.all(np.ptp(y_tail, axis=1) < settle_tol))
