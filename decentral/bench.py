@@ -88,3 +88,32 @@ def ikpi_overhead(steps: int = 400) -> dict[str, float]:
         "ratio": act_time / bare_time,
         "goal": 1.5,
     }
+
+
+def sweep_speedup(
+    controllers: list[str] | None = None, repetitions: int = 2, duration: float = 20.0
+) -> dict[str, float]:
+    """Wall time of the same sweep with ``--workers 1`` and ``--workers 2``, and the ratio."""
+    import dataclasses
+    import tempfile
+
+    from decentral.api import resolve_controllers
+    from decentral.scenario import load_scenario
+    from decentral.sweep import run_sweep
+
+    scenario = dataclasses.replace(
+        load_scenario("paper"), repetitions=repetitions, duration=duration
+    )
+    specs = scenario.episodes(resolve_controllers(controllers or ["*"]))
+    times = {}
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as out:
+            t0 = time.perf_counter()
+            run_sweep(specs, out=out, workers=workers)
+            times[workers] = time.perf_counter() - t0
+    return {
+        "episodes": len(specs),
+        "workers_1_s": times[1],
+        "workers_2_s": times[2],
+        "speedup": times[1] / times[2],
+    }

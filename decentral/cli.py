@@ -362,6 +362,18 @@ def bench_ikpi(steps: int = 400) -> None:
     console.print_json(json.dumps(ikpi_overhead(steps)))
 
 
+@bench_app.command("workers")
+def bench_workers(
+    controllers: Annotated[str | None, typer.Option(help="comma-separated (default: all)")] = None,
+    reps: int = 2,
+    duration: float = 20.0,
+) -> None:
+    """Speed-up of a sweep with --workers 2 over --workers 1 (same episodes, same process)."""
+    from decentral.bench import sweep_speedup
+
+    console.print_json(json.dumps(sweep_speedup(_csv(controllers), reps, duration)))
+
+
 @app.command()
 def export(
     kind: Annotated[str, typer.Argument(help="urdf | mjcf")],
