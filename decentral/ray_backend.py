@@ -12,7 +12,7 @@ from typing import Any
 
 from decentral.errors import ConfigError
 from decentral.scenario import EpisodeSpec
-from decentral.sweep import run_spec
+from decentral.sweep import failed_row, run_spec
 
 
 def _import_ray() -> Any:
@@ -24,20 +24,6 @@ def _import_ray() -> Any:
             "or use the local process pool"
         ) from None
     return ray
-
-
-def _failed_row(spec: EpisodeSpec, reason: str) -> dict[str, Any]:
-    return {
-        "key": spec.key,
-        "controller": spec.controller,
-        "condition": spec.condition,
-        "target_label": spec.target_label,
-        "repetition": spec.repetition,
-        "spec": spec.__dict__.copy(),
-        "status": "failed",
-        "reason": reason,
-        "metrics": None,
-    }
 
 
 def run_specs_ray(
@@ -76,7 +62,7 @@ def run_specs_ray(
                     row = ray.get(ref)
                 except Exception as exc:  # the worker process died (killed, out of memory)
                     reason = " ".join(f"ray worker crashed: {type(exc).__name__}: {exc}".split())
-                    row = _failed_row(spec, reason[:500])
+                    row = failed_row(spec, reason[:500])
                 finish(row)
     finally:
         if started:

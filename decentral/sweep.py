@@ -26,9 +26,9 @@ from decentral.storage import prepare_output_dir, read_json, write_json_atomic
 Progress = Callable[[dict[str, Any]], None]
 
 
-def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
-    """Run one episode spec; never raises -- failures come back as a failed row."""
-    row: dict[str, Any] = {
+def spec_row(spec: EpisodeSpec) -> dict[str, Any]:
+    """The identifying fields every row of ``spec`` starts with."""
+    return {
         "key": spec.key,
         "controller": spec.controller,
         "condition": spec.condition,
@@ -36,6 +36,16 @@ def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
         "repetition": spec.repetition,
         "spec": spec.__dict__.copy(),
     }
+
+
+def failed_row(spec: EpisodeSpec, reason: str) -> dict[str, Any]:
+    """A row for an episode that produced no result (it could not start, or its worker died)."""
+    return {**spec_row(spec), "status": "failed", "reason": reason, "metrics": None}
+
+
+def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
+    """Run one episode spec; never raises -- failures come back as a failed row."""
+    row = spec_row(spec)
     started = time.perf_counter()
     try:
         team = build_team(spec.controller)
@@ -131,17 +141,5 @@ def run_sweep(
                     try:
                         finish(future.result())
                     except Exception as exc:  # a worker died (e.g. killed)
-                        finish(
-                            {
-                                "key": spec.key,
-                                "controller": spec.controller,
-                                "condition": spec.condition,
-                                "target_label": spec.target_label,
-                                "repetition": spec.repetition,
-                                "spec": spec.__dict__.copy(),
-                                "status": "failed",
-                                "reason": f"worker crashed: {type(exc).__name__}: {exc}",
-                                "metrics": None,
-                            }
-                        )
+                        finish(failed_row(spec, f"worker crashed: {type(exc).__name__}: {exc}"))
     return [rows[s.key] for s in specs]
