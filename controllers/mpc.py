@@ -1,33 +1,34 @@
 """Model predictive control (casadi): a centralized whole-body MPC and a decentralized pair.
 
-Every MPC here solves, each control step, the multiple-shooting OCP (see ``docs/mpc.md``)
+Every MPC here solves, each control step, the multiple-shooting OCP (``docs/mpc.md``)
 
-    min  sum_k ||r(x_{k+1}, u_k, u_{k-1})||^2 + ||r_N(x_N)||^2
+    min  sum_{k<N} ||r(x_k, u_k, u_k - u_{k-1})||^2 + ||r_N(x_N)||^2
     s.t. x_{k+1} = f(x_k, u_k),  x_0 = observed,  u in the velocity box, x in the joint box,
-         |u_k - u_{k-1}| <= a_max * dt  (base acceleration)
+         |u_k - u_{k-1}| <= a_max * dt  (base acceleration; dt = control_dt for k = 0)
 
-over ``N`` stages of ``step`` seconds. The residuals ``r`` hold the end-effector error (stage
-and terminal), the effort, the command rate and (whole body) a small posture term; ``f`` is the
-unicycle base (midpoint yaw) and integrated arm joint velocities; the end effector comes from
-the symbolic FK of :mod:`decentral.controllers.symbolic`.
+over ``N`` stages of ``step`` seconds. The residuals hold the end-effector error (stage and
+terminal), the effort, the command rate and (whole body) a small posture term; ``f`` is the
+unicycle base (midpoint heading) and integrated arm joint velocities; the end effector comes
+from the symbolic FK of :mod:`decentral.controllers.symbolic`.
 
 * :class:`CentralizedMPC` -- one OCP over ``(v, omega, qdot_1..7)`` on the global observation.
 * :class:`BaseMPC` -- the base agent (local set): the arm is the rigid lever it observes,
   ``r = R(-yaw) (p_ee - p_base)``, carried along with the base.
 * :class:`ArmMPC` -- the arm agent (local set): the base is static and its yaw unknown, so the
   arm drives the one yaw-invariant coordinate, the height ``z``, and keeps its horizontal
-  reach (in its own frame) where the base last saw it.
+  reach (in its own frame) where it was observed -- the lever the base agent assumes.
 
 Solvers (the ``solver`` argument): ``"rti-osqp"`` (default) -- one Gauss-Newton SQP step per
-control step (real-time iteration) solved as a sparse QP by OSQP; ``"rti-<qp>"`` for another
-casadi QP plugin (``hpipm``, ``qrqp``, ``proxqp``, ...); ``"ipopt"`` -- the exact NLP solved
-to convergence (warm started); ``"fatrop"`` -- the same NLP with the structure-exploiting
-fatrop. Every plan warm-starts the next solve, shifted by one control step.
+control step (real-time iteration), its QP solved by OSQP; ``"rti-<qp>"`` for another casadi
+QP plug-in (``qrqp``, ``hpipm``, ...: not tuned here, see ``docs/mpc.md``); ``"ipopt"`` -- the
+exact NLP solved to convergence, warm started; ``"fatrop"`` -- the same NLP with the
+structure-exploiting fatrop. Every plan warm-starts the next solve, shifted one control step.
 
-A failed or timed-out solve never raises: the controller applies the previous plan, shifted
-(else a zero command), and counts it; :meth:`status` reports per step ``solver_failures``,
-``fallbacks``, ``solve_time`` [s] and ``iterations``, so ``result.controller_stats`` carries
-their episode sums. ``fail_at`` (step indices) injects failures for tests.
+A failed or late solve never raises: the controller applies the previous plan, shifted to now
+(else a zero command), and counts it; :meth:`_MPCController.status` reports per step
+``solver_failures`` and ``fallbacks`` (0/1), ``solve_time`` [s] and, for NLP solvers,
+``iterations``, so ``result.controller_stats`` carries their episode sums (``*_sum``).
+``fail_at`` (control-step indices) injects failures for tests.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ class Weights:
     base_effort: tuple[float, float] = (0.05, 0.02)  # (v, omega)
     arm_effort: float = 0.02  # each joint velocity
     base_rate: tuple[float, float] = (0.5, 0.1)  # (dv, domega) per stage
-    arm_rate: float = 0.05  # each joint-velocity change per stage
+    arm_rate: float = 0.0  # each joint-velocity change per stage (0: effort only)
     posture: float = 1e-3  # whole body: ||q - q_home||^2 per stage
     lever: float = 10.0  # arm agent: horizontal reach kept where the base saw it
 
@@ -65,15 +66,22 @@ class Weights:
 def _unicycle(x: ca.SX, u: ca.SX, h: float) -> ca.SX:
     """Exact-in-midpoint discretization of ``(x, y, yaw)`` under ``(v, omega)`` for ``h`` s."""
     heading = x[2] + 0.5 * h * u[1]
-    return ca.vertcat(x[0] + h * u[0] * ca.cos(heading), x[1] + h * u[0] * ca.sin(heading), x[2] + h * u[1])
+    return ca.vertcat(
+        x[0] + h * u[0] * ca.cos(heading), x[1] + h * u[0] * ca.sin(heading), x[2] + h * u[1]
+    )
 
 
 class _OCP:
-    """A multiple-shooting OCP, variables ordered stage by stage: ``w = (u0, x1, ..., xN)``.
+    """A multiple-shooting OCP in the stage-wise form structure-exploiting solvers need.
 
-    ``dynamics(x, u) -> x+``, ``stage(x+, u, u_prev, p) -> r``, ``terminal(xN, p) -> r``;
-    the parameter vector is ``(x0, u_prev, p)``. Builds either one Gauss-Newton QP per call
-    (``rti-*``) or an NLP solver (``ipopt``, ``fatrop``).
+    Each stage's state is ``z = (x, u_prev[rate])``: the model state and the previous value
+    of the commands whose rate is costed or limited, so every cost and constraint couples one
+    stage only. Variables ``w = (z0, u0, z1, u1, ..., zN)``, ``z0`` fixed by its bounds;
+    constraints per stage ``[z_{k+1} - F(z_k, u_k) = 0, |u_k[rate] - u_prev_k| <= limit]``.
+
+    ``dynamics(x, u) -> x+``; ``stage(x, u, du, p) -> r`` (``du = u[rate] - u_prev``);
+    ``terminal(xN, p) -> r``; the cost is the sum of squared residuals. Builds one
+    Gauss-Newton QP per call (``rti-*``) or an NLP solver (``ipopt``, ``fatrop``).
     """
 
     def __init__(
@@ -87,78 +95,92 @@ class _OCP:
         horizon: int,
         u_bounds: tuple[np.ndarray, np.ndarray],
         x_bounds: tuple[np.ndarray, np.ndarray],
+        rate_index: list[int],
         rate_limit: np.ndarray,
-        first_rate_limit: np.ndarray,
         solver: str,
         iterations: int = 1,
         time_limit: float | None = None,
         solver_options: Mapping | None = None,
     ) -> None:
         self.nx, self.nu, self.N = nx, nu, horizon
-        self.solver = solver
-        self.iterations = iterations
-        x0 = ca.SX.sym("x0", nx)
-        u_prev = ca.SX.sym("u_prev", nu)
+        self.rate_index = list(rate_index)
+        nr = len(self.rate_index)
+        self.nz = nz = nx + nr
+        self.solver, self.iterations = solver, iterations
         p = ca.SX.sym("p", n_params)
-        self.n_par = nx + nu + n_params
+        zs = [ca.SX.sym(f"z{k}", nz) for k in range(horizon + 1)]
         us = [ca.SX.sym(f"u{k}", nu) for k in range(horizon)]
-        xs = [ca.SX.sym(f"x{k + 1}", nx) for k in range(horizon)]
+        rate_limit = np.asarray(rate_limit, dtype=float)
+        lin = np.flatnonzero(np.isfinite(rate_limit))  # rate rows that are constraints
+        self._lin = lin
+        z_lb = np.concatenate([x_bounds[0], np.asarray(u_bounds[0])[self.rate_index]])
+        z_ub = np.concatenate([x_bounds[1], np.asarray(u_bounds[1])[self.rate_index]])
         w, lbw, ubw, g, lbg, ubg, residuals = [], [], [], [], [], [], []
-        rate_rows = np.flatnonzero(np.isfinite(rate_limit))
-        x_prev, u_last = x0, u_prev
+        self._first_rows: list[int] = []
         for k in range(horizon):
-            w += [us[k], xs[k]]
-            lbw += [u_bounds[0], x_bounds[0]]
-            ubw += [u_bounds[1], x_bounds[1]]
-            limit = (first_rate_limit if k == 0 else rate_limit)[rate_rows]
-            if k == 0:
-                self._first_rows = slice(0, rate_rows.size)
-                self._rate_rows = rate_rows
-            if rate_rows.size:
-                g.append((us[k] - u_last)[rate_rows.tolist()])
-                lbg.append(-limit)
-                ubg.append(limit)
-            g.append(xs[k] - dynamics(x_prev, us[k]))
-            lbg.append(np.zeros(nx))
-            ubg.append(np.zeros(nx))
-            residuals.append(stage(xs[k], us[k], u_last, p))
-            x_prev, u_last = xs[k], us[k]
-        residuals.append(terminal(xs[-1], p))
+            z, u = zs[k], us[k]
+            x, u_prev = z[:nx], z[nx:]
+            w += [z, u]
+            lbw += [z_lb, u_bounds[0]]
+            ubw += [z_ub, u_bounds[1]]
+            du = u[self.rate_index] - u_prev if nr else ca.SX.zeros(0)
+            g.append(zs[k + 1] - ca.vertcat(dynamics(x, u), u[self.rate_index]))
+            lbg.append(np.zeros(nz))
+            ubg.append(np.zeros(nz))
+            if lin.size:
+                if k == 0:
+                    row = sum(len(b) for b in lbg)
+                    self._first_rows = list(range(row, row + lin.size))
+                g.append(du[lin.tolist()])
+                lbg.append(-rate_limit[lin])
+                ubg.append(rate_limit[lin])
+            residuals.append(stage(x, u, du, p))
+        w.append(zs[-1])
+        lbw.append(z_lb)
+        ubw.append(z_ub)
+        residuals.append(terminal(zs[-1][:nx], p))
         self.w = ca.vertcat(*w)
         self.nw = self.w.numel()
         self.lbw, self.ubw = np.concatenate(lbw), np.concatenate(ubw)
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
-        par = ca.vertcat(x0, u_prev, p)
         r = ca.vertcat(*residuals)
         gv = ca.vertcat(*g)
         self.ng = gv.numel()
-        self.cost = ca.Function("cost", [self.w, par], [ca.sumsqr(r)])
+        self.cost = ca.Function("cost", [self.w, p], [ca.sumsqr(r)])
         if solver.startswith("rti-"):
             jac_r = ca.jacobian(r, self.w)
             hess = 2 * ca.mtimes(jac_r.T, jac_r) + 1e-8 * ca.SX.eye(self.nw)
             grad = 2 * ca.mtimes(jac_r.T, r)
             jac_g = ca.jacobian(gv, self.w)
-            self.qp_data = ca.Function("qp_data", [self.w, par], [hess, grad, jac_g, gv])
+            self.qp_data = ca.Function("qp_data", [self.w, p], [hess, grad, jac_g, gv])
             plugin = solver[4:]
-            options = {"error_on_fail": False}
+            options: dict = {"error_on_fail": False}
             if plugin == "osqp":
-                osqp = {"verbose": False, "eps_abs": 1e-5, "eps_rel": 1e-5, "max_iter": 4000}
-                osqp["polish"] = True
-                if time_limit:
-                    osqp["time_limit"] = float(time_limit)
+                osqp = {
+                    "verbose": False,
+                    "eps_abs": 1e-4,
+                    "eps_rel": 1e-4,
+                    "max_iter": 4000,
+                    "scaling": 1,
+                }
+                osqp["polish"] = False  # (this OSQP build has no time_limit setting)
                 options["osqp"] = osqp
-            elif plugin in ("qrqp",):
-                options["print_iter"] = False
-                options["print_header"] = False
-                options["print_info"] = False
+            elif plugin == "qrqp":
+                options.update(print_iter=False, print_header=False, print_info=False)
             elif plugin == "hpipm":
-                options["hpipm"] = {"iter_max": 100}
+                options.update(
+                    N=horizon,
+                    nx=[nz] * (horizon + 1),
+                    nu=[nu] * horizon + [0],
+                    ng=[int(lin.size)] * horizon + [0],
+                )
+                options["hpipm"] = {"iter_max": 50, "mode": "speed"}
             options.update(solver_options or {})
             self.qp = ca.conic(
                 "mpc_qp", plugin, {"h": hess.sparsity(), "a": jac_g.sparsity()}, options
             )
         elif solver in ("ipopt", "fatrop"):
-            nlp = {"x": self.w, "p": par, "f": ca.sumsqr(r), "g": gv}
+            nlp = {"x": self.w, "p": p, "f": ca.sumsqr(r), "g": gv}
             options = {"print_time": False, "error_on_fail": False}
             if solver == "ipopt":
                 options["ipopt"] = {
@@ -178,7 +200,6 @@ class _OCP:
                 options["equality"] = [bool(e) for e in self.lbg == self.ubg]
                 options["expand"] = True
                 options["fatrop"] = {"print_level": 0, "tol": 1e-8, "mu_init": 1e-5}
-                options["debug"] = False
             options.update(solver_options or {})
             self.nlp = ca.nlpsol("mpc_nlp", solver, nlp, options)
         else:
@@ -190,22 +211,31 @@ class _OCP:
         self.lam_w = np.zeros(self.nw)
 
     def set_first_rate_limit(self, limit: np.ndarray) -> None:
-        """Bound of ``|u_0 - u_prev|`` (the first command lasts one control step)."""
-        limit = np.asarray(limit, dtype=float)[self._rate_rows]
-        self.lbg[self._first_rows], self.ubg[self._first_rows] = -limit, limit
+        """Bound of ``|u_0 - u_prev|`` per rate command (the first command lasts one control
+        step, later ones one MPC step)."""
+        if self._first_rows:
+            limit = np.asarray(limit, dtype=float)[self._lin]
+            self.lbg[self._first_rows], self.ubg[self._first_rows] = -limit, limit
 
     def split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(U[N, nu], X[N, nx])`` from the decision vector."""
-        stages = w.reshape(self.N, self.nu + self.nx)
-        return stages[:, : self.nu], stages[:, self.nu :]
+        """``(U[N, nu], Z[N + 1, nz])`` from the decision vector."""
+        stride = self.nz + self.nu
+        stages = w[: self.N * stride].reshape(self.N, stride)
+        z = np.vstack([stages[:, : self.nz], w[self.N * stride :]])
+        return stages[:, self.nz :], z
 
-    def solve(self, w0: np.ndarray, par: np.ndarray) -> tuple[np.ndarray, bool, int]:
-        """Improve ``w0``; returns ``(w, success, iterations)``."""
+    def join(self, u: np.ndarray, z: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.hstack([z[:-1], u]).ravel(), z[-1]])
+
+    def solve(self, w0: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, bool, int]:
+        """Improve ``w0`` (its ``z0`` is the initial condition); ``(w, success, iterations)``."""
+        lbw, ubw = self.lbw.copy(), self.ubw.copy()
+        lbw[: self.nz] = ubw[: self.nz] = w0[: self.nz]
         if self.solver.startswith("rti-"):
             w = w0.copy()
             total = 0
             for _ in range(self.iterations):
-                hess, grad, jac_g, gv = self.qp_data(w, par)
+                hess, grad, jac_g, gv = self.qp_data(w, p)
                 gv = np.asarray(gv).ravel()
                 sol = self.qp(
                     h=hess,
@@ -213,8 +243,8 @@ class _OCP:
                     a=jac_g,
                     lba=self.lbg - gv,
                     uba=self.ubg - gv,
-                    lbx=self.lbw - w,
-                    ubx=self.ubw - w,
+                    lbx=lbw - w,
+                    ubx=ubw - w,
                     x0=np.zeros(self.nw),
                     lam_x0=self.lam_w,
                     lam_a0=self.lam_g,
@@ -224,15 +254,15 @@ class _OCP:
                 step = np.asarray(sol["x"]).ravel()
                 if not stats.get("success", False) or not np.all(np.isfinite(step)):
                     return w0, False, total
-                w = np.clip(w + step, self.lbw, self.ubw)
+                w = np.clip(w + step, lbw, ubw)
                 self.lam_w = np.asarray(sol["lam_x"]).ravel()
                 self.lam_g = np.asarray(sol["lam_a"]).ravel()
             return w, True, total
         sol = self.nlp(
             x0=w0,
-            p=par,
-            lbx=self.lbw,
-            ubx=self.ubw,
+            p=p,
+            lbx=lbw,
+            ubx=ubw,
             lbg=self.lbg,
             ubg=self.ubg,
             lam_x0=self.lam_w,
@@ -240,7 +270,7 @@ class _OCP:
         )
         stats = self.nlp.stats()
         w = np.asarray(sol["x"]).ravel()
-        ok = bool(stats.get("success", False)) and np.all(np.isfinite(w))
+        ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w)))
         iterations = int(stats.get("iter_count", 0) or 0)
         if not ok:
             return w0, False, iterations
@@ -249,13 +279,11 @@ class _OCP:
         return w, True, iterations
 
 
-def _shift(values: np.ndarray, first: np.ndarray | None, fraction: float) -> np.ndarray:
-    """Resample a stage trajectory ``values[N, n]`` ``fraction`` stages later (linear,
-    holding the last value); ``first`` is the value before stage 0 (states) or None."""
-    rows = values if first is None else np.vstack([first, values])
-    grid = np.arange(len(rows), dtype=float)
-    where = np.arange(len(values), dtype=float) + fraction + (0.0 if first is None else 1.0)
-    return np.column_stack([np.interp(where, grid, rows[:, i]) for i in range(rows.shape[1])])
+def _resample(values: np.ndarray, fraction: float) -> np.ndarray:
+    """Rows of a stage trajectory read ``fraction`` stages later (linear, last row held)."""
+    grid = np.arange(len(values), dtype=float)
+    where = np.minimum(grid + fraction, grid[-1])
+    return np.column_stack([np.interp(where, grid, values[:, i]) for i in range(values.shape[1])])
 
 
 class _MPCController(Controller):
@@ -275,10 +303,13 @@ class _MPCController(Controller):
         solver_options: Mapping | None = None,
         fail_at: Iterable[int] = (),
     ) -> None:
-        """``horizon`` stages of ``step`` seconds; ``solver`` as in the module docstring;
-        ``iterations`` SQP steps per control step (RTI solvers); ``time_limit`` [s] per solve
-        (a solve past it counts as a failure); ``fail_at``: control-step indices at which the
-        solve is treated as failed (fault injection for tests)."""
+        """``horizon`` stages of ``step`` seconds; ``solver``: ``"rti-osqp"`` (default, fast),
+        ``"ipopt"`` (exact), ``"fatrop"`` (exact, structure-exploiting) or
+        ``"rti-<casadi QP plug-in>"`` (experimental); ``weights``: the cost (:class:`Weights`);
+        ``iterations``: Gauss-Newton steps per control step (RTI solvers); ``time_limit`` [s]:
+        a solve taking longer counts as failed; ``solver_options``: casadi plug-in options,
+        top-level keys replacing ours (e.g. ``{"osqp": {...}}``); ``fail_at``: control-step
+        indices at which the solve is treated as failed (fault injection for tests)."""
         if horizon < 1 or step <= 0:
             raise ValueError(f"horizon {horizon} must be >= 1 and step {step} > 0")
         self.horizon, self.step, self.solver = int(horizon), float(step), solver
@@ -287,6 +318,7 @@ class _MPCController(Controller):
         self.fail_at = frozenset(int(k) for k in fail_at)
         self.ocp = self._build(iterations, time_limit, solver_options)
         self.control_dt = 0.05
+        self.ocp.set_first_rate_limit(self._first_rate_limit(self.control_dt))
         self._clear()
 
     # --- subclass hooks -----------------------------------------------------------------
@@ -301,19 +333,18 @@ class _MPCController(Controller):
         raise NotImplementedError
 
     def _first_rate_limit(self, control_dt: float) -> np.ndarray:
-        """Per command, the largest change of the first command (inf = none)."""
-        return np.full(self.nu, np.inf)
+        """Per rate command, the largest change of the first command (inf = none)."""
+        return np.full(len(self.ocp.rate_index), np.inf)
 
     # --- episode ------------------------------------------------------------------------
     def _clear(self) -> None:
         self.k = 0
-        self.plan: np.ndarray | None = None  # last decision vector (successful or shifted)
+        self.plan: np.ndarray | None = None  # last decision vector (solved, or shifted)
         self.plan_age = 0  # control steps since the plan was last solved
-        self._plan_x0 = np.zeros(self.nx)
         self.u_last = np.zeros(self.nu)
         self.failures = 0
         self.fallbacks = 0
-        self._status = {"solve_time": 0.0, "solver_failures": 0.0, "fallbacks": 0.0, "iterations": 0.0}
+        self._status = {"solve_time": 0.0, "solver_failures": 0.0, "fallbacks": 0.0}
         self.ocp.lam_g[:] = 0.0
         self.ocp.lam_w[:] = 0.0
 
@@ -323,48 +354,52 @@ class _MPCController(Controller):
         self._clear()
 
     def _warm_start(self, x0: np.ndarray) -> np.ndarray:
+        """The previous plan shifted by one control step (or a standstill guess), with
+        ``z0 = (x0, u_last)``."""
+        ocp = self.ocp
+        lo, hi = ocp.lbw[ocp.nz : ocp.nz + self.nu], ocp.ubw[ocp.nz : ocp.nz + self.nu]
         if self.plan is None:
-            u = np.tile(np.clip(self.u_last, self.ocp.lbw[: self.nu], self.ocp.ubw[: self.nu]), (self.horizon, 1))
-            x = np.tile(x0, (self.horizon, 1))
+            u = np.tile(np.clip(self.u_last, lo, hi), (self.horizon, 1))
+            x = np.tile(x0, (self.horizon + 1, 1))
         else:
-            u, x = self.ocp.split(self.plan)
+            u, z = ocp.split(self.plan)
             fraction = self.control_dt / self.step
-            x = _shift(x, self._plan_x0, fraction)
-            u = _shift(u, None, fraction)
-        w = np.hstack([u, x]).ravel()
-        return np.clip(w, self.ocp.lbw, self.ocp.ubw)
+            u = np.clip(_resample(u, fraction), lo, hi)
+            x = _resample(z[:, : self.nx], fraction)
+        x[0] = x0
+        previous = np.vstack([self.u_last, u])[:, ocp.rate_index]
+        w = ocp.join(u, np.hstack([x, previous]))
+        interior = np.clip(w[ocp.nz :], ocp.lbw[ocp.nz :], ocp.ubw[ocp.nz :])
+        return np.concatenate([w[: ocp.nz], interior])
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         x0, p = self._problem(obs)
         w0 = self._warm_start(x0)
-        par = np.concatenate([x0, self.u_last, p])
         started = time.perf_counter()
         try:
-            w, ok, iterations = self.ocp.solve(w0, par)
+            w, ok, iterations = self.ocp.solve(w0, p)
         except Exception:  # a solver plug-in raising is a failure like any other
-            w, ok, iterations = w0, False, 0
+            w, ok, iterations = w0, False, -1
         elapsed = time.perf_counter() - started
         if self.time_limit is not None and elapsed > self.time_limit:
             ok = False
-        if self.k in self.fail_at:
+        if self.k in self.fail_at:  # injected failure
             ok = False
-        failure, fallback = 0.0, 0.0
         if ok:
-            self.plan, self._plan_x0, self.plan_age = w, x0, 0
+            self.plan, self.plan_age = w, 0
             u = self.ocp.split(w)[0][0]
         else:
-            failure = 1.0
             self.failures += 1
             self.fallbacks += 1
-            fallback = 1.0
-            if self.plan is not None and self.plan_age * self.control_dt < self.horizon * self.step:
+            if (
+                self.plan is not None
+                and (self.plan_age + 1) * self.control_dt < self.horizon * self.step
+            ):
                 # the previous plan, shifted to now (w0 is exactly that)
-                self.plan, self._plan_x0 = w0, x0
-                self.plan_age += 1
+                self.plan, self.plan_age = w0, self.plan_age + 1
                 u = self.ocp.split(w0)[0][0]
             else:
-                self.plan = None
-                u = np.zeros(self.nu)
+                self.plan, u = None, np.zeros(self.nu)
             self.ocp.lam_g[:] = 0.0
             self.ocp.lam_w[:] = 0.0
         u = self._limit(u)
@@ -372,26 +407,29 @@ class _MPCController(Controller):
         self.k += 1
         self._status = {
             "solve_time": elapsed,
-            "solver_failures": failure,
-            "fallbacks": fallback,
-            "iterations": float(iterations),
+            "solver_failures": 0.0 if ok else 1.0,
+            "fallbacks": 0.0 if ok else 1.0,
         }
+        if iterations >= 0 and not self.solver.startswith("rti-osqp"):
+            self._status["iterations"] = float(iterations)
         return self._commands(u)
 
     def _limit(self, u: np.ndarray) -> np.ndarray:
         """Clip to the velocity box (QP tolerances) -- what the world would do anyway."""
-        return np.clip(u, self.ocp.lbw[: self.nu], self.ocp.ubw[: self.nu])
+        ocp = self.ocp
+        return np.clip(u, ocp.lbw[ocp.nz : ocp.nz + self.nu], ocp.ubw[ocp.nz : ocp.nz + self.nu])
 
     def status(self) -> dict[str, float]:
+        """Per step: ``solve_time`` [s], ``solver_failures`` and ``fallbacks`` (0 or 1), and
+        ``iterations`` where the solver reports them (not OSQP)."""
         return dict(self._status)
 
     def predicted(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The current plan as ``(U[N, nu], X[N, nx])`` (None before the first success)."""
-        return None if self.plan is None else self.ocp.split(self.plan)
-
-
-def _base_rate_limits(step: float, control_dt: float) -> tuple[np.ndarray, np.ndarray]:
-    return LIMITS.base_acceleration * step, LIMITS.base_acceleration * control_dt
+        """The current plan as ``(U[N, nu], X[N + 1, nx])`` (None before the first solve)."""
+        if self.plan is None:
+            return None
+        u, z = self.ocp.split(self.plan)
+        return u, z[:, : self.nx]
 
 
 def _sqrt(values) -> np.ndarray:
@@ -411,26 +449,30 @@ class CentralizedMPC(_MPCController):
         ee = ee_function()
         wts, h = self.weights, self.step
         home = spec.ARM_HOME
+        arm_rate = wts.arm_rate > 0
+        rate_index = [0, 1, *range(2, 9)] if arm_rate else [0, 1]
+        rate_w = np.concatenate([wts.base_rate, np.full(7, wts.arm_rate)])[rate_index]
+        rate_limit = np.concatenate([LIMITS.base_acceleration * h, np.full(7, np.inf)])
+        effort = _sqrt(np.concatenate([wts.base_effort, np.full(7, wts.arm_effort)]))
 
         def dynamics(x, u):
             return ca.vertcat(_unicycle(x[:3], u[:2], h), x[3:] + h * u[2:])
 
-        def stage(x, u, u_prev, p):
-            target, bias = p[:3], p[3:6]
-            effort = np.concatenate([wts.base_effort, np.full(7, wts.arm_effort)])
-            rate = np.concatenate([wts.base_rate, np.full(7, wts.arm_rate)])
+        def stage(x, u, du, p):
             return ca.vertcat(
-                np.sqrt(wts.position) * (ee(x[:3], x[3:]) + bias - target),
-                _sqrt(effort) * u,
-                _sqrt(rate) * (u - u_prev),
+                np.sqrt(wts.position) * (ee(x[:3], x[3:]) + p[3:6] - p[:3]),
+                effort * u,
+                _sqrt(rate_w) * du,
                 np.sqrt(wts.posture) * (x[3:] - home),
             )
 
         def terminal(x, p):
-            return np.sqrt(wts.terminal) * (ee(x[:3], x[3:]) + p[3:6] - p[:3])
+            return ca.vertcat(
+                np.sqrt(wts.position + wts.terminal) * (ee(x[:3], x[3:]) + p[3:6] - p[:3]),
+                np.sqrt(wts.posture) * (x[3:] - home),
+            )
 
-        rate, first = _base_rate_limits(h, 0.05)
-        inf7 = np.full(7, np.inf)
+        bound = np.concatenate([LIMITS.base_velocity, LIMITS.arm_velocity])
         return _OCP(
             self.nx,
             self.nu,
@@ -439,16 +481,13 @@ class CentralizedMPC(_MPCController):
             stage,
             terminal,
             self.horizon,
-            (
-                -np.concatenate([LIMITS.base_velocity, LIMITS.arm_velocity]),
-                np.concatenate([LIMITS.base_velocity, LIMITS.arm_velocity]),
-            ),
+            (-bound, bound),
             (
                 np.concatenate([[-np.inf] * 3, LIMITS.arm_lower + _JOINT_MARGIN]),
                 np.concatenate([[np.inf] * 3, LIMITS.arm_upper - _JOINT_MARGIN]),
             ),
-            np.concatenate([rate, inf7]),
-            np.concatenate([first, inf7]),
+            rate_index,
+            rate_limit[rate_index],
             self.solver,
             iterations,
             time_limit,
@@ -465,7 +504,8 @@ class CentralizedMPC(_MPCController):
         return {"base": u[:2].copy(), "arm": u[2:].copy()}
 
     def _first_rate_limit(self, control_dt):
-        return np.concatenate([LIMITS.base_acceleration * control_dt, np.full(7, np.inf)])
+        limit = np.concatenate([LIMITS.base_acceleration * control_dt, np.full(7, np.inf)])
+        return limit[self.ocp.rate_index]
 
     def _limit(self, u):
         u = super()._limit(u)
@@ -485,36 +525,34 @@ class BaseMPC(_MPCController):
     def _build(self, iterations, time_limit, solver_options) -> _OCP:
         wts, h = self.weights, self.step
 
-        def ee(x, lever):
+        def planar_ee(x, lever):
             c, s = ca.cos(x[2]), ca.sin(x[2])
             return ca.vertcat(
-                x[0] + c * lever[0] - s * lever[1], x[1] + s * lever[0] + c * lever[1], lever[2]
+                x[0] + c * lever[0] - s * lever[1], x[1] + s * lever[0] + c * lever[1]
             )
 
-        def stage(x, u, u_prev, p):
-            target, lever = p[:3], p[3:6]
+        def stage(x, u, du, p):
             return ca.vertcat(
-                np.sqrt(wts.position) * (ee(x, lever) - target)[:2],
+                np.sqrt(wts.position) * (planar_ee(x, p[2:4]) - p[:2]),
                 _sqrt(wts.base_effort) * u,
-                _sqrt(wts.base_rate) * (u - u_prev),
+                _sqrt(wts.base_rate) * du,
             )
 
         def terminal(x, p):
-            return np.sqrt(wts.terminal) * (ee(x, p[3:6]) - p[:3])[:2]
+            return np.sqrt(wts.position + wts.terminal) * (planar_ee(x, p[2:4]) - p[:2])
 
-        rate, first = _base_rate_limits(h, 0.05)
         return _OCP(
             self.nx,
             self.nu,
-            6,
+            4,
             lambda x, u: _unicycle(x, u, h),
             stage,
             terminal,
             self.horizon,
             (-LIMITS.base_velocity, LIMITS.base_velocity),
             (np.full(3, -np.inf), np.full(3, np.inf)),
-            rate,
-            first,
+            [0, 1],
+            LIMITS.base_acceleration * h,
             self.solver,
             iterations,
             time_limit,
@@ -522,12 +560,14 @@ class BaseMPC(_MPCController):
         )
 
     def _problem(self, obs):
+        """The target's ``(x, y)`` and the observed lever in the base frame (its height does
+        not matter to the base: it cannot change it)."""
         o = obs["base"]
         pose, ee = o["base_pose"], o["ee_pos"]
         c, s = np.cos(pose[2]), np.sin(pose[2])
         dx, dy = ee[0] - pose[0], ee[1] - pose[1]
-        lever = np.array([c * dx + s * dy, -s * dx + c * dy, ee[2]])
-        return pose.copy(), np.concatenate([o["target"], lever])
+        lever = np.array([c * dx + s * dy, -s * dx + c * dy])
+        return pose.copy(), np.concatenate([o["target"][:2], lever])
 
     def _commands(self, u):
         return {"base": u.copy()}
@@ -543,7 +583,7 @@ class ArmMPC(_MPCController):
     """The arm agent (local set): seven joint velocities, the base static, its yaw unknown.
 
     Height is the one end-effector coordinate yaw does not rotate (the base is planar), so
-    the arm tracks ``z`` of the target (its FK corrected by the observed end-effector height)
+    the arm tracks the target's ``z`` (its FK corrected by the observed end-effector height)
     and keeps its horizontal reach ``(x, y)`` in its own frame where it was observed this step
     -- the rigid lever the base agent assumes -- leaving the plane to the base.
     """
@@ -558,22 +598,26 @@ class ArmMPC(_MPCController):
         wts, h = self.weights, self.step
         origin = ca.DM.zeros(3)
         home = spec.ARM_HOME
+        rate_index = list(range(7)) if wts.arm_rate > 0 else []
 
-        def stage(x, u, u_prev, p):
-            z_target, bias, reach = p[0], p[1], p[2:4]
+        def stage(x, u, du, p):
             local = ee(origin, x)
             return ca.vertcat(
-                np.sqrt(wts.position) * (local[2] + bias - z_target),
-                np.sqrt(wts.lever) * (local[:2] - reach),
+                np.sqrt(wts.position) * (local[2] + p[1] - p[0]),
+                np.sqrt(wts.lever) * (local[:2] - p[2:4]),
                 np.sqrt(wts.arm_effort) * u,
-                np.sqrt(wts.arm_rate) * (u - u_prev),
+                np.sqrt(wts.arm_rate) * du,
                 np.sqrt(wts.posture) * (x - home),
             )
 
         def terminal(x, p):
-            return np.sqrt(wts.terminal) * (ee(origin, x)[2] + p[1] - p[0])
+            local = ee(origin, x)
+            return ca.vertcat(
+                np.sqrt(wts.position + wts.terminal) * (local[2] + p[1] - p[0]),
+                np.sqrt(wts.lever) * (local[:2] - p[2:4]),
+                np.sqrt(wts.posture) * (x - home),
+            )
 
-        inf7 = np.full(7, np.inf)
         return _OCP(
             self.nx,
             self.nu,
@@ -584,8 +628,8 @@ class ArmMPC(_MPCController):
             self.horizon,
             (-LIMITS.arm_velocity, LIMITS.arm_velocity),
             (LIMITS.arm_lower + _JOINT_MARGIN, LIMITS.arm_upper - _JOINT_MARGIN),
-            inf7,
-            inf7,
+            rate_index,
+            np.full(len(rate_index), np.inf),
             self.solver,
             iterations,
             time_limit,
@@ -593,6 +637,7 @@ class ArmMPC(_MPCController):
         )
 
     def _problem(self, obs):
+        """The target height, the FK-to-observation height bias and the current reach."""
         o = obs["arm"]
         q = np.asarray(o["arm_q"], dtype=float)
         local = np.asarray(ee_function()(np.zeros(3), q)).ravel()

@@ -71,7 +71,8 @@ class Team:
         if not controllers:
             raise ConfigError("a team needs at least one controller")
         owner: dict[str, str] = {}
-        self._members: list[tuple[Any, list[tuple[str, Any]]]] = []
+        # (controller, [(agent, allowed signals, set name), ...])
+        self._members: list[tuple[Any, list[tuple[str, tuple[str, ...], str]]]] = []
         for controller in controllers:
             label = controller_label(controller)
             agents = tuple(getattr(controller, "agents", ()))
@@ -91,7 +92,8 @@ class Team:
                     )
                 owner[agent] = label
                 obs_set.of(agent)  # fails early if the set does not cover the agent
-            self._members.append((controller, [(a, obs_set) for a in agents]))
+            views = [(a, obs_set.of(a), obs_set.name) for a in agents]
+            self._members.append((controller, views))
         missing = [a for a in AGENT_NAMES if a not in owner]
         if missing:
             raise ConfigError(
@@ -114,14 +116,14 @@ class Team:
     def act(self, signals: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         commands: dict[str, np.ndarray] = {}
         for controller, views in self._members:
-            obs = {agent: Observation(signals, obs_set, agent) for agent, obs_set in views}
+            obs = {a: Observation._bind(signals, allowed, a, name) for a, allowed, name in views}
             out = self._guard(controller, controller.act, obs)
             label = controller_label(controller)
             if not isinstance(out, Mapping):
                 raise ControllerError(
                     f"{label}.act returned {type(out).__name__}; expected a dict agent -> array"
                 )
-            for agent, _ in views:
+            for agent, _, _ in views:
                 if agent not in out:
                     raise ControllerError(
                         f"{label}.act returned no command for agent {agent!r}; got: "
@@ -151,8 +153,14 @@ class Team:
             ) from exc
 
 
+_SIZES = {name: agent.command_size for name, agent in AGENTS.items()}
+
+
 def _checked(label: str, agent: str, value: Any) -> np.ndarray:
-    size = AGENTS[agent].command_size
+    size = _SIZES[agent]
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,):
+        if math.isfinite(value.sum()):  # the common case, fast
+            return value
     try:
         command = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

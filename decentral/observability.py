@@ -76,6 +76,13 @@ class Observation(Mapping[str, np.ndarray]):
         self._agent = agent
         self._set = obs_set.name
 
+    @classmethod
+    def _bind(cls, signals, allowed: tuple[str, ...], agent: str, set_name: str) -> Observation:
+        """Fast constructor for the control loop (the set was validated once, up front)."""
+        view = cls.__new__(cls)
+        view._signals, view._allowed, view._agent, view._set = signals, allowed, agent, set_name
+        return view
+
     def __getitem__(self, name: str) -> np.ndarray:
         if name not in self._allowed:
             raise ObservationError(
