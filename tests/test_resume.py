@@ -24,7 +24,10 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path):
     path = tmp_path / "killme.toml"
     path.write_text(SCENARIO)
     out = tmp_path / "res"
-    code = f"import decentral as dc; dc.sweep({str(path)!r}, controllers=['ikpi-decentralized'], out={str(out)!r})"
+    code = (
+        f"import decentral as dc; dc.sweep({str(path)!r}, "
+        f"controllers=['ikpi-decentralized'], out={str(out)!r})"
+    )
     proc = subprocess.Popen([sys.executable, "-c", code], env=os.environ.copy())
     deadline = time.time() + 60
     while time.time() < deadline and len(list((out / "episodes").glob("*.json"))) < 3:

@@ -1,3 +1,4 @@
+import contextlib
 import time
 
 import numpy as np
@@ -16,10 +17,9 @@ class Slow(DriveForward):
 
 class Hangs(DriveForward):
     def act(self, obs):
-        try:
+        # a controller that swallows every Exception is still stopped by the watchdog
+        with contextlib.suppress(Exception):
             time.sleep(30)
-        except Exception:  # a controller that swallows everything still gets stopped
-            pass
         return super().act(obs)
 
 
