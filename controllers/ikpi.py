@@ -122,29 +122,30 @@ class CentralizedIKPI(Controller):
         self.ik = _MinkIK(position_cost=1.0, posture_cost=posture_cost, freeze_base=False)
         self._base_v = mjm.index("base_qvel")
         self._arm_v = mjm.index("arm_qvel")
-        self.failures = 0
+        self.failed = 0  # 1 when this step's solve failed; summed per episode
         self.dt = 0.05  # until reset() gives the task's control period
 
     def reset(self, task: Task) -> None:
         self.dt = task.control_dt
         self.pi.reset()
-        self.failures = 0
+        self.failed = 0  # 1 when this step's solve failed; summed per episode
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
+        self.failed = 0  # 1 when this step's solve failed; summed per episode
         o = obs["base"]
         pose = o["base_pose"]
         u = self.pi(o["target"] - o["ee_pos"], self.dt)
         try:
             qdot = self.ik.solve(pose, o["arm_q"], u, self.dt)
         except mink.NoSolutionFound:
-            self.failures += 1
+            self.failed = 1
             return {"base": np.zeros(2), "arm": np.zeros(7)}
         vx, vy, omega = qdot[self._base_v]
         v = np.cos(pose[2]) * vx + np.sin(pose[2]) * vy
         return {"base": np.array([v, omega]), "arm": qdot[self._arm_v]}
 
     def status(self) -> dict[str, float]:
-        return {"ik_failures": self.failures}
+        return {"ik_failures": self.failed}
 
 
 class BaseIKPI(Controller):
@@ -161,15 +162,16 @@ class BaseIKPI(Controller):
     def __init__(self, kp: float = 1.5, ki: float = 0.5, damping: float = 1e-4) -> None:
         self.pi = CartesianPI(kp=kp, ki=ki)
         self.damping = damping
-        self.failures = 0
+        self.failed = 0  # 1 when this step's solve failed; summed per episode
         self.dt = 0.05  # until reset() gives the task's control period
 
     def reset(self, task: Task) -> None:
         self.dt = task.control_dt
         self.pi.reset(2)
-        self.failures = 0
+        self.failed = 0  # 1 when this step's solve failed; summed per episode
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
+        self.failed = 0  # 1 when this step's solve failed; summed per episode
         o = obs["base"]
         x, y, yaw = o["base_pose"]
         ee, target = o["ee_pos"], o["target"]
@@ -181,12 +183,12 @@ class BaseIKPI(Controller):
         bound = LIMITS.base_velocity
         w = qpsolvers.solve_qp(hessian, gradient, lb=-bound, ub=bound, solver=SOLVER)
         if w is None:
-            self.failures += 1
+            self.failed = 1
             w = np.zeros(2)
         return {"base": w}
 
     def status(self) -> dict[str, float]:
-        return {"qp_failures": self.failures}
+        return {"qp_failures": self.failed}
 
 
 class ArmIKPI(Controller):
@@ -217,15 +219,16 @@ class ArmIKPI(Controller):
         self._arm_v = mjm.index("arm_qvel")
         self._kinematics = Kinematics()
         self._home_offset = self._kinematics.arm_only_ee_position(spec.ARM_HOME)
-        self.failures = 0
+        self.failed = 0  # 1 when this step's solve failed; summed per episode
         self.dt = 0.05  # until reset() gives the task's control period
 
     def reset(self, task: Task) -> None:
         self.dt = task.control_dt
         self.pi.reset()
-        self.failures = 0
+        self.failed = 0  # 1 when this step's solve failed; summed per episode
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
+        self.failed = 0  # 1 when this step's solve failed; summed per episode
         o = obs["arm"]
         u_z = self.pi((o["target"] - o["ee_pos"]) * [0, 0, 1], self.dt)[2]
         here = self._kinematics.arm_only_ee_position(o["arm_q"])
@@ -234,12 +237,12 @@ class ArmIKPI(Controller):
         try:
             qdot = self.ik.solve(np.zeros(3), o["arm_q"], desired, self.dt)
         except mink.NoSolutionFound:
-            self.failures += 1
+            self.failed = 1
             return {"arm": np.zeros(7)}
         return {"arm": qdot[self._arm_v]}
 
     def status(self) -> dict[str, float]:
-        return {"ik_failures": self.failures}
+        return {"ik_failures": self.failed}
 
 
 def decentralized_ikpi() -> list[Controller]:

@@ -29,3 +29,32 @@ def test_base_never_drives_sideways_under_ikpi():
     lateral = -np.sin(yaw) * step[:, 0] + np.cos(yaw) * step[:, 1]
     travel = np.linalg.norm(step, axis=1)
     assert np.all(np.abs(lateral) <= 0.01 * travel + 1e-6)
+
+
+def test_an_ik_solver_failure_is_counted_and_the_episode_goes_on(monkeypatch):
+    import mink
+
+    from decentral.controllers import ikpi
+
+    calls = {"n": 0}
+    real = mink.solve_ik
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] % 3 == 0:
+            raise mink.NoSolutionFound("daqp")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(ikpi.mink, "solve_ik", flaky)
+    result = run_episode(build_team("ikpi-centralized"), PAPER_TARGETS["p1"], duration=10.0)
+    assert result.status == "ok"
+    assert result.controller_stats["ik_failures_sum"] == calls["n"] // 3 > 0
+    assert result.metrics["final_distance"] < 0.05  # it still gets there
+
+
+def test_a_target_out_of_any_reach_is_a_result_not_a_crash():
+    result = run_episode(build_team("ikpi-decentralized"), [1.0, 0.0, 3.0], duration=10.0)
+    assert result.status == "ok"
+    assert result.metrics["optimum"] > 1.0  # the model says: unreachable by this much
+    assert result.metrics["final_distance"] >= result.metrics["optimum"] - 1e-6
+    assert not result.metrics["success"] and not result.metrics["diverged"]
