@@ -128,10 +128,10 @@ class CentralizedIKPI(Controller):
     def reset(self, task: Task) -> None:
         self.dt = task.control_dt
         self.pi.reset()
-        self.failed = 0  # 1 when this step's solve failed; summed per episode
+        self.failed = 0
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
-        self.failed = 0  # 1 when this step's solve failed; summed per episode
+        self.failed = 0
         o = obs["base"]
         pose = o["base_pose"]
         u = self.pi(o["target"] - o["ee_pos"], self.dt)
@@ -162,16 +162,16 @@ class BaseIKPI(Controller):
     def __init__(self, kp: float = 1.5, ki: float = 0.5, damping: float = 1e-4) -> None:
         self.pi = CartesianPI(kp=kp, ki=ki)
         self.damping = damping
-        self.failed = 0  # 1 when this step's solve failed; summed per episode
+        self.failed = 0
         self.dt = 0.05  # until reset() gives the task's control period
 
     def reset(self, task: Task) -> None:
         self.dt = task.control_dt
         self.pi.reset(2)
-        self.failed = 0  # 1 when this step's solve failed; summed per episode
+        self.failed = 0
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
-        self.failed = 0  # 1 when this step's solve failed; summed per episode
+        self.failed = 0
         o = obs["base"]
         x, y, yaw = o["base_pose"]
         ee, target = o["ee_pos"], o["target"]
@@ -219,16 +219,16 @@ class ArmIKPI(Controller):
         self._arm_v = mjm.index("arm_qvel")
         self._kinematics = Kinematics()
         self._home_offset = self._kinematics.arm_only_ee_position(spec.ARM_HOME)
-        self.failed = 0  # 1 when this step's solve failed; summed per episode
+        self.failed = 0
         self.dt = 0.05  # until reset() gives the task's control period
 
     def reset(self, task: Task) -> None:
         self.dt = task.control_dt
         self.pi.reset()
-        self.failed = 0  # 1 when this step's solve failed; summed per episode
+        self.failed = 0
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
-        self.failed = 0  # 1 when this step's solve failed; summed per episode
+        self.failed = 0
         o = obs["arm"]
         u_z = self.pi((o["target"] - o["ee_pos"]) * [0, 0, 1], self.dt)[2]
         here = self._kinematics.arm_only_ee_position(o["arm_q"])

@@ -39,6 +39,7 @@ nb_execution_raise_on_error = True
 nb_execution_show_tb = True
 nb_execution_timeout = 240
 nb_merge_streams = True
+nb_render_markdown_format = "myst"  # Markdown outputs (tables) are parsed as MyST
 nb_kernel_rgx_aliases = {".*": "python3"}
 
 html_theme = "furo"

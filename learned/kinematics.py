@@ -65,9 +65,9 @@ class TorchKinematics:
         batch = base_pose.shape[0]
         cos, sin = torch.cos(base_pose[:, 2]), torch.sin(base_pose[:, 2])
         zero, one = torch.zeros_like(cos), torch.ones_like(cos)
-        rot = torch.stack(
-            [cos, -sin, zero, sin, cos, zero, zero, zero, one], dim=-1
-        ).reshape(batch, 3, 3)
+        rot = torch.stack([cos, -sin, zero, sin, cos, zero, zero, zero, one], dim=-1).reshape(
+            batch, 3, 3
+        )
         pos = torch.stack([base_pose[:, 0], base_pose[:, 1], zero], dim=-1) + self.root
         for i, (r_fixed, t_fixed, axis) in enumerate(self.placements):
             pos = pos + rot @ t_fixed

@@ -219,9 +219,13 @@ class TrainResult:
 
 def learn(
     config: PPOConfig,
-    progress: Callable[[int, dict[str, float]], None] | None = None,
+    callback: Callable[[TrainResult, dict[str, float]], bool | None] | None = None,
 ) -> TrainResult:
-    """Train ``config.algo`` on the batched model; ``progress(steps, row)`` per update."""
+    """Train ``config.algo`` on the batched model.
+
+    After each update ``callback(result_so_far, curve_row)`` runs (its own time is not
+    counted in ``wall_time``); returning True stops training.
+    """
     cfg = config
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
@@ -264,6 +268,7 @@ def learn(
     finished_returns: list[float] = []
     finished_distances: list[float] = []
     started = time.perf_counter()
+    paused = 0.0  # seconds spent in the callback, excluded from the training time
     global_step = 0
     for update in range(1, num_updates + 1):
         if cfg.anneal_lr:
@@ -343,9 +348,9 @@ def learn(
                     clipped = b_val[mb] + torch.clamp(
                         value - b_val[mb], -cfg.clip_coef, cfg.clip_coef
                     )
-                    v_loss = 0.5 * torch.max(
-                        (value - b_ret[mb]) ** 2, (clipped - b_ret[mb]) ** 2
-                    ).mean()
+                    v_loss = (
+                        0.5 * torch.max((value - b_ret[mb]) ** 2, (clipped - b_ret[mb]) ** 2).mean()
+                    )
                 else:
                     v_loss = 0.5 * ((value - b_ret[mb]) ** 2).mean()
                 loss = pg_loss - cfg.ent_coef * entropy + cfg.vf_coef * v_loss
@@ -355,8 +360,8 @@ def learn(
                 optimizer.step()
                 kl_epoch.append(float(approx_kl))
                 stats = {
-                    "policy_loss": float(pg_loss),
-                    "value_loss": float(v_loss),
+                    "policy_loss": float(pg_loss.detach()),
+                    "value_loss": float(v_loss.detach()),
                     "approx_kl": float(approx_kl),
                 }
             if cfg.target_kl is not None and np.mean(kl_epoch) > cfg.target_kl:
@@ -364,7 +369,7 @@ def learn(
 
         row = {
             "step": global_step,
-            "wall_time": time.perf_counter() - started,
+            "wall_time": time.perf_counter() - started - paused,
             "episode_return": float(np.mean(finished_returns)) if finished_returns else np.nan,
             "final_distance_median": float(np.median(finished_distances))
             if finished_distances
@@ -378,10 +383,24 @@ def learn(
         curve.append(row)
         finished_returns.clear()
         finished_distances.clear()
-        if progress is not None:
-            progress(global_step, row)
+        if callback is not None:
+            t0 = time.perf_counter()
+            partial = TrainResult(
+                cfg, specs, actors, critic, obs_rms, curve, row["wall_time"], global_step
+            )
+            stop = callback(partial, row)
+            paused += time.perf_counter() - t0
+            if stop:
+                break
     return TrainResult(
-        cfg, specs, actors, critic, obs_rms, curve, time.perf_counter() - started, global_step
+        cfg,
+        specs,
+        actors,
+        critic,
+        obs_rms,
+        curve,
+        time.perf_counter() - started - paused,
+        global_step,
     )
 
 

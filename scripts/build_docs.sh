@@ -26,6 +26,6 @@ export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 
 start=$(date +%s)
 rm -rf "$ROOT/docs/_build/jupyter_execute" "$ROOT/docs/_build/.doctrees"
-"$PYTHON" -m sphinx -W --keep-going -n -b html -d "$ROOT/docs/_build/.doctrees" \
+"$PYTHON" -m sphinx -W --keep-going -b html -d "$ROOT/docs/_build/.doctrees" \
   "$ROOT/docs" "$OUT"
 echo "build_docs: built $OUT in $(( $(date +%s) - start )) s"

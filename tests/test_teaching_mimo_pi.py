@@ -23,6 +23,7 @@ from decentral.teaching.mimo_pi import (
     plant_frequency_response,
     relative_gain_array,
     simc_pi,
+    simulate,
 )
 
 
@@ -103,8 +104,23 @@ def test_actuator_fault_is_confined_to_its_loop_only_for_decentralized(setup) ->
         assert cen.settled and abs(cen.final_error[healthy]) > 1e-2
 
 
+def test_frozen_sensor_leaves_the_healthy_output_on_target(setup) -> None:
+    plant, _, pi, lqg = setup
+    for ctrl in (pi, lqg):
+        for channel in range(2):
+            outcome = fault_outcome(plant, ctrl, Fault("sensor_frozen", channel))
+            assert outcome.settled and abs(outcome.final_error[1 - channel]) < 1e-3
+            assert abs(outcome.final_error[channel]) > 0.1  # the frozen output is lost
+
+
 def test_zero_reading_sensor_winds_up_integrators(setup) -> None:
     plant, _, pi, lqg = setup
     for ctrl in (pi, lqg):
-        outcome = fault_outcome(plant, ctrl, Fault("sensor_zero", 0))
-        assert outcome.verdict == "marginal" and not outcome.settled
+        for channel in range(2):
+            fault = Fault("sensor_zero", channel)
+            outcome = fault_outcome(plant, ctrl, fault)
+            assert outcome.verdict == "marginal" and not outcome.settled
+            assert abs(outcome.final_error[channel]) > 10.0  # the failed output diverges
+            sim = simulate(plant, ctrl, fault)
+            tail = sim.y[1 - channel, sim.t >= sim.t[-1] - 50.0]
+            assert np.ptp(tail) < 1e-3  # the healthy output settles (with an offset)
