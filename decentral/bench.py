@@ -21,22 +21,32 @@ class _Hold(Controller):
         return {"base": np.zeros(2), "arm": np.zeros(7)}
 
 
-def loop_throughput(seconds: float = 20.0, repeats: int = 3) -> dict[str, float]:
+def loop_throughput(seconds: float = 20.0, repeats: int = 20) -> dict[str, float]:
     """Physics steps per second of ``run_episode`` (controller time excluded) versus a bare
-    ``mujoco.mj_step`` loop on the same model. Goal: ratio >= 0.8."""
+    ``mujoco.mj_step`` loop on the same model. Goal: ratio >= 0.8.
+
+    Each figure is the best of ``repeats``; a bare loop runs right before and right after
+    every episode, so a burst of load on a shared machine hits both sides alike.
+    """
     world = World("nominal")
     team = Team([_Hold()])
     best_loop = best_bare = 0.0
+
+    def bare(steps: int) -> float:
+        data = mujoco.MjData(world.model)
+        t0 = time.perf_counter()
+        for _ in range(steps // world.substeps):
+            mujoco.mj_step(world.model, data, world.substeps)  # as World.step calls it
+        return steps / (time.perf_counter() - t0)
+
     for _ in range(repeats):
+        steps = round(seconds / world.control_dt) * world.substeps
+        best_bare = max(best_bare, bare(steps))
         result = run_episode(team, [1.0, 0.5, 0.6], "nominal", duration=seconds, world=world)
         steps = (result.trace.length - 1) * world.substeps
         loop_time = result.timing["loop_time"] - np.nansum(result.trace.controller_time)
         best_loop = max(best_loop, steps / loop_time)
-        data = mujoco.MjData(world.model)
-        t0 = time.perf_counter()
-        for _ in range(steps // world.substeps):
-            mujoco.mj_step(world.model, data, nstep=world.substeps)
-        best_bare = max(best_bare, steps / (time.perf_counter() - t0))
+        best_bare = max(best_bare, bare(steps))
     return {
         "episode_seconds": seconds,
         "loop_steps_per_s": best_loop,

@@ -103,6 +103,14 @@ class Team:
         self.controllers = [c for c, _ in self._members]
         self.name = name or "+".join(controller_label(c) for c in self.controllers)
         self.owner = owner
+        # (prefix, controller) for those whose status() may say something: the loop asks
+        # every step, and the base class's status() is always empty
+        prefix = len(self.controllers) > 1
+        self._reporters = [
+            (f"{controller_label(c)}." if prefix else "", c)
+            for c in self.controllers
+            if _may_report(c)
+        ]
 
     @property
     def centralized(self) -> bool:
@@ -115,27 +123,27 @@ class Team:
 
     def act(self, signals: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         commands: dict[str, np.ndarray] = {}
+        bind = Observation._bind
         for controller, views in self._members:
-            obs = {a: Observation._bind(signals, allowed, a, name) for a, allowed, name in views}
+            obs = {a: bind(signals, allowed, a, name) for a, allowed, name in views}
             out = self._guard(controller, controller.act, obs)
-            label = controller_label(controller)
-            if not isinstance(out, Mapping):
+            if type(out) is not dict and not isinstance(out, Mapping):
                 raise ControllerError(
-                    f"{label}.act returned {type(out).__name__}; expected a dict agent -> array"
+                    f"{controller_label(controller)}.act returned {type(out).__name__}; "
+                    "expected a dict agent -> array"
                 )
             for agent, _, _ in views:
                 if agent not in out:
                     raise ControllerError(
-                        f"{label}.act returned no command for agent {agent!r}; got: "
-                        f"{', '.join(map(str, out)) or 'nothing'}"
+                        f"{controller_label(controller)}.act returned no command for agent "
+                        f"{agent!r}; got: {', '.join(map(str, out)) or 'nothing'}"
                     )
-                commands[agent] = _checked(label, agent, out[agent])
+                commands[agent] = _checked(controller, agent, out[agent])
         return commands
 
     def status(self) -> dict[str, float]:
         merged: dict[str, float] = {}
-        for controller in self.controllers:
-            prefix = "" if self.centralized else f"{controller_label(controller)}."
+        for prefix, controller in self._reporters:
             for key, value in (getattr(controller, "status", dict)() or {}).items():
                 merged[prefix + key] = float(value)
         return merged
@@ -153,14 +161,29 @@ class Team:
             ) from exc
 
 
+def _may_report(controller: Any) -> bool:
+    """False only for a controller whose status() is the base class's (always empty)."""
+    own = getattr(controller, "__dict__", {})
+    return "status" in own or getattr(type(controller), "status", None) is not Controller.status
+
+
 _SIZES = {name: agent.command_size for name, agent in AGENTS.items()}
+_FLOAT64 = np.dtype(np.float64)
 
 
-def _checked(label: str, agent: str, value: Any) -> np.ndarray:
+def _checked(controller: Any, agent: str, value: Any) -> np.ndarray:
     size = _SIZES[agent]
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,):
-        if math.isfinite(value.sum()):  # the common case, fast
-            return value
+    # the common case, fast: ``is`` on the dtype singleton (a same-valued dtype that is not
+    # it takes the general path below, with the same outcome); on a few numbers Python's
+    # sum of a list is much cheaper than numpy's reduction, and as sequential
+    if (
+        type(value) is np.ndarray
+        and value.dtype is _FLOAT64
+        and value.shape == (size,)
+        and math.isfinite(sum(value.tolist()))
+    ):
+        return value
+    label = controller_label(controller)  # only now: the fast path never needs it
     try:
         command = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

@@ -129,19 +129,23 @@ def run_episode(
     try:
         with _watchdog(episode_timeout):
             team.reset(Task(target.copy(), world.control_dt, duration, seed))
+            # bound once: attribute look-ups add up at thousands of steps per episode
+            clock, act, step, team_status = _time.perf_counter, team.act, world.step, team.status
+            record_commands, record_state = trace.record_commands, trace.record_state
+            limit = float("inf") if step_timeout is None else step_timeout
             loop_started = _time.perf_counter()  # loop_time excludes the team's reset
             for k in range(steps):
-                t0 = _time.perf_counter()
-                commands = team.act(signals)
-                elapsed = _time.perf_counter() - t0
-                if step_timeout is not None and elapsed > step_timeout:
+                t0 = clock()
+                commands = act(signals)
+                elapsed = clock() - t0
+                if elapsed > limit:
                     raise ControllerError(
                         f"{team.name} took {elapsed:.2f} s for one step at t = {world.time:.2f} s;"
                         f" the limit is {step_timeout:g} s"
                     )
-                signals = world.step(commands)
-                trace.record_commands(k, commands, world.applied, elapsed, team.status())
-                trace.record_state(k + 1, world.time, world.last_true)
+                signals = step(commands)
+                record_commands(k, commands, world.applied, elapsed, team_status())
+                record_state(k + 1, world.time, world.last_true)
     except _EpisodeTimeout:
         status, reason = "failed", f"episode exceeded its {episode_timeout:g} s wall-clock limit"
     except (ControllerError, SimulationError) as exc:

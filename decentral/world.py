@@ -25,6 +25,21 @@ _ZERO_BASE = np.zeros(2)
 _ZERO_ARM = np.zeros(7)
 
 
+def _reader(array: np.ndarray, span: slice | np.ndarray, method: str = "copy"):
+    """``lambda: array[span].copy()`` (or ``.tolist()``), with a slice resolved once into a
+    live view: MuJoCo's buffers live as long as their MjData."""
+    if isinstance(span, slice):
+        return getattr(array[span], method)
+    return lambda: getattr(array[span], method)()
+
+
+def _addresses(span: slice | np.ndarray) -> list[int]:
+    """The integer addresses of an :func:`~decentral.robot.mujoco_model.span`."""
+    if isinstance(span, slice):
+        return list(range(span.start, span.stop))
+    return [int(i) for i in span]
+
+
 class World:
     """A MuJoCo simulation of the robot under one condition.
 
@@ -67,6 +82,20 @@ class World:
         self._pushers = [
             f for f in self.condition.faults if type(f).external_force is not Fault.external_force
         ]
+        # the hot loop reads these every step: resolve them once (MjData's arrays are views
+        # of buffers that live as long as ``self.data``)
+        self._qpos, self._ctrl = self.data.qpos, self.data.ctrl
+        qpos, qvel = self.data.qpos, self.data.qvel
+        self._read_pose = _reader(qpos, self._base_qpos)
+        self._read_base_qvel = _reader(qvel, self._base_qvel, "tolist")
+        self._read_arm_q = _reader(qpos, self._arm_qpos)
+        self._read_arm_qd = _reader(qvel, self._arm_qvel)
+        self._read_ee = self.data.site_xpos[self._ee_site].copy  # a row: a live view
+        self._base_ctrl_v, self._base_ctrl_y, self._base_ctrl_w = _addresses(self._base_ctrl)
+        self._base_enabled = "base" not in self._disabled
+        self._arm_enabled = "arm" not in self._disabled
+        # velocity * dt as an array product: the same rounding, no scalar conversion
+        self._dt_arm = np.full(len(spec.ARM_JOINTS), self.control_dt)
         self.time = 0.0
         self.target = np.zeros(3)
         self.initial = InitialState(np.zeros(3), spec.ARM_HOME.copy())
@@ -94,6 +123,7 @@ class World:
         mujoco.mj_forward(self.model, self.data)
         self.arm_reference = state.arm_q.copy()
         self.base_command = np.zeros(2)
+        self._base_vw = (0.0, 0.0)  # base_command as plain floats, for the next clip
         self.time = 0.0
         self._steps = 0
         self._warnings = 0
@@ -102,10 +132,10 @@ class World:
     def step(self, commands: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Apply one control step of commands and advance the physics."""
         applied = self.apply(commands)
-        pushes = self._external_forces()
+        pushes = self._external_forces() if self._pushers else ()
         for body, force in pushes:
             self.data.xfrc_applied[body, :3] += force
-        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        mujoco.mj_step(self.model, self.data, self.substeps)  # positional: no kwargs parsing
         for body, _ in pushes:
             self.data.xfrc_applied[body, :3] = 0.0
         self._steps += 1
@@ -116,37 +146,42 @@ class World:
 
     def apply(self, commands: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Write commands to the actuators through the faults and limits; return them."""
-        zero = _ZERO_BASE
-        base = zero if "base" in self._disabled else commands.get("base", zero)
-        self.base_command = LIMITS.clip_base(base, self.base_command, self.control_dt)
-        ctrl = self.data.ctrl
-        ctrl[self._base_ctrl] = (self.base_command[0], 0.0, self.base_command[1])
-        if "arm" in self._disabled:
-            arm = np.zeros(7)
+        # the base: plain floats (two scalars), written straight into the servo inputs
+        base = commands.get("base", _ZERO_BASE) if self._base_enabled else _ZERO_BASE
+        if type(base) is np.ndarray and base.shape == (2,):
+            v, omega = base.tolist()  # one call for two floats
         else:
+            v, omega = float(base[0]), float(base[1])
+        v, omega = LIMITS.clip_base_values(v, omega, *self._base_vw, self.control_dt)
+        self._base_vw = v, omega
+        self.base_command = applied_base = np.empty(2)
+        applied_base[0], applied_base[1] = v, omega
+        ctrl = self._ctrl
+        ctrl[self._base_ctrl_v], ctrl[self._base_ctrl_y], ctrl[self._base_ctrl_w] = v, 0.0, omega
+        if self._arm_enabled:
             arm = LIMITS.clip_arm_velocity(commands.get("arm", _ZERO_ARM))
             if self._locked:
                 arm[self._locked] = 0.0
-            self.arm_reference = LIMITS.clip_arm_position(
-                self.arm_reference + arm * self.control_dt
-            )
+            self.arm_reference = LIMITS.integrate_arm(self.arm_reference, arm, self._dt_arm)
+        else:
+            arm = np.zeros(7)
         ctrl[self._arm_ctrl] = self.arm_reference
-        return {"base": self.base_command, "arm": arm}
+        return {"base": applied_base, "arm": arm}
 
     # --- what the world publishes -------------------------------------------------------
     def true_signals(self) -> dict[str, np.ndarray]:
         """The true state as named signals (what metrics use); fresh arrays every call."""
-        qpos, qvel = self.data.qpos, self.data.qvel
-        pose = qpos[self._base_qpos].copy()
-        vx, vy, yaw_rate = qvel[self._base_qvel].tolist()
-        yaw = float(pose[2])
-        forward = math.cos(yaw) * vx + math.sin(yaw) * vy
+        pose = self._read_pose()
+        vx, vy, yaw_rate = self._read_base_qvel()
+        yaw = pose[2]  # a numpy float is a float: math.cos takes it as is
+        base_vel = np.empty(2)  # two scalar writes beat np.array((a, b))
+        base_vel[0], base_vel[1] = math.cos(yaw) * vx + math.sin(yaw) * vy, yaw_rate
         return {
             "base_pose": pose,
-            "base_vel": np.array((forward, yaw_rate)),
-            "arm_q": qpos[self._arm_qpos].copy(),
-            "arm_qd": qvel[self._arm_qvel].copy(),
-            "ee_pos": self.data.site_xpos[self._ee_site].copy(),
+            "base_vel": base_vel,
+            "arm_q": self._read_arm_q(),
+            "arm_qd": self._read_arm_qd(),
+            "ee_pos": self._read_ee(),
             "target": self.target.copy(),
         }
 
@@ -171,8 +206,11 @@ class World:
         return [(body, force) for body, force in forces if force is not None]
 
     def _check_stable(self) -> None:
-        # the sum of a non-finite state is non-finite: one reduction instead of two
-        if self._warning_counts.sum() > self._warnings or not math.isfinite(self.data.qpos.sum()):
+        # the sum of a non-finite state is non-finite; on a few numbers Python's sum of a
+        # list beats numpy's reduction machinery several times over
+        if sum(self._warning_counts.tolist()) > self._warnings or not math.isfinite(
+            sum(self._qpos.tolist())
+        ):
             kinds = [
                 mujoco.mjtWarning(i).name for i, w in enumerate(self.data.warning) if w.number > 0
             ]
