@@ -4,7 +4,8 @@ For each method (sarl, marl-global, marl-partial) train from scratch with
 :func:`decentral.learned.train.train`, evaluating in MuJoCo every ``--eval-every`` steps on
 p1, p2, p3 and random targets (20 s episodes); success = median final distance <= 3 cm.
 Prints the training time (MuJoCo evaluations excluded) and steps at first success, then the
-final policy's distances under nominal, disabled_arm and perturbed_start.
+policy's final distances (40 s episodes) under nominal, disabled_arm and perturbed_start,
+with the median gap to the geometric optimum (what the frozen arm's pose allows).
 
     python benchmarks/bench_learning.py                       # all three, ~10 min budget each
     python benchmarks/bench_learning.py --algos sarl --max-steps 20000000
@@ -21,6 +22,7 @@ from decentral.learned import policy
 from decentral.learned.evaluate import evaluate
 from decentral.learned.ppo import ALGOS
 from decentral.learned.train import train
+from decentral.world import DEFAULT_DURATION
 
 CONDITIONS = ("nominal", "disabled_arm", "perturbed_start")
 FACTORIES = {
@@ -33,11 +35,12 @@ FACTORIES = {
 def report(label: str, controllers) -> None:
     for condition in CONDITIONS:
         t0 = time.perf_counter()
-        result = evaluate(controllers, condition)
+        result = evaluate(controllers, condition, duration=DEFAULT_DURATION)
         finals = "  ".join(f"{k} {v * 100:6.1f}" for k, v in result["final_distance"].items())
+        gap = result["median_gap_to_optimum"] * 100
         print(
             f"  {label:13s} {condition:16s} median {result['median_final_distance'] * 100:6.1f} cm"
-            f"  [{finals}] cm  ({time.perf_counter() - t0:.0f} s)",
+            f" (gap to optimum {gap:5.1f} cm)  [{finals}] cm  ({time.perf_counter() - t0:.0f} s)",
             flush=True,
         )
 
@@ -53,6 +56,7 @@ def main() -> None:
     )
     parser.add_argument("--eval-every", type=int, default=1_000_000)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads for training")
     parser.add_argument("--shipped", action="store_true", help="only evaluate shipped policies")
     parser.add_argument("--dir", default=None, help="with --shipped: read <dir>/<algo>.pt instead")
     args = parser.parse_args()
@@ -72,6 +76,7 @@ def main() -> None:
                 eval_every=args.eval_every,
                 stop_on_success=True,
                 progress=False,
+                threads=args.threads,
             )
             hit = summary["success_at"]
             if hit:

@@ -59,7 +59,7 @@ class PPOConfig:
     #: seeds torch and the batched model
     seed: int = 1
     #: environment steps in total (summed over parallel envs)
-    total_steps: int = 15_000_000
+    total_steps: int = 8_000_000
     #: parallel robots in the batched model
     num_envs: int = 512
     #: steps per env per rollout (the paper's horizon is 16)
@@ -226,9 +226,17 @@ def learn(
     After each update ``callback(result_so_far, curve_row)`` runs (its own time is not
     counted in ``wall_time``); returning True stops training.
     """
+    threads = torch.get_num_threads()
+    if config.threads:
+        torch.set_num_threads(config.threads)
+    try:
+        return _learn(config, callback)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _learn(config: PPOConfig, callback) -> TrainResult:
     cfg = config
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     env = BatchedReach(cfg.num_envs, cfg.model, cfg.reward, seed=cfg.seed)

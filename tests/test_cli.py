@@ -76,6 +76,8 @@ def test_sweep_prints_a_summary_and_resumes(monkeypatch, capsys, tmp_path):
         (("sweep", "quick", "--workers", "0"), "--workers must be >= 1"),
         (("run", "-c", "ikpi-centralized", "--out", "/proc/forbidden"), "not writable"),
         (("export", "sdf", "x.sdf"), "unknown export kind"),
+        (("train", "dqn"), "unknown algorithm 'dqn'"),
+        (("bench", "paper", "--reps", "0"), "--reps must be >= 1"),
     ],
 )
 def test_bad_input_is_one_line_on_stderr_with_exit_code_2(monkeypatch, capsys, args, message):
@@ -90,6 +92,6 @@ def test_a_failed_episode_exits_1_with_its_reason(monkeypatch, capsys):
 
 
 def test_every_command_has_help(monkeypatch, capsys):
-    for command in ("list", "run", "sweep", "report", "bench", "export"):
+    for command in ("list", "run", "sweep", "report", "bench", "export", "train"):
         code, out, _ = _cli(monkeypatch, capsys, command, "--help")
         assert code == 0 and "Usage" in out
