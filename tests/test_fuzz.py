@@ -25,8 +25,20 @@ values = st.one_of(
     st.dictionaries(st.sampled_from(["a", "p1"]), st.lists(scalars, max_size=4), max_size=2),
 )
 keys = st.sampled_from(
-    ["name", "description", "controllers", "conditions", "targets", "repetitions", "jitter",
-     "seed", "duration", "control_dt", "success_tol", "bogus"]
+    [
+        "name",
+        "description",
+        "controllers",
+        "conditions",
+        "targets",
+        "repetitions",
+        "jitter",
+        "seed",
+        "duration",
+        "control_dt",
+        "success_tol",
+        "bogus",
+    ]
 )
 
 
@@ -34,9 +46,13 @@ def _toml(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") if math.isinf(
-            value
-        ) else repr(value)
+        return (
+            "nan"
+            if math.isnan(value)
+            else ("inf" if value > 0 else "-inf")
+            if math.isinf(value)
+            else repr(value)
+        )
     if isinstance(value, int):
         return str(value)
     if isinstance(value, str):
@@ -89,9 +105,17 @@ class Echo:
 @FUZZ
 @given(st.one_of(outputs, st.fixed_dictionaries({"base": outputs, "arm": outputs})))
 def test_any_controller_output_is_a_valid_command_or_a_controller_error(out):
-    signals = {name: np.zeros(size) for name, size in
-               [("base_pose", 3), ("base_vel", 2), ("arm_q", 7), ("arm_qd", 7), ("ee_pos", 3),
-                ("target", 3)]}
+    signals = {
+        name: np.zeros(size)
+        for name, size in [
+            ("base_pose", 3),
+            ("base_vel", 2),
+            ("arm_q", 7),
+            ("arm_qd", 7),
+            ("ee_pos", 3),
+            ("target", 3),
+        ]
+    }
     try:
         commands = Team([Echo(out)]).act(signals)
     except ControllerError as exc:
