@@ -286,7 +286,7 @@ def bench_paper(
     backend: Annotated[str, typer.Option(help="local | ray")] = "local",
     out: Annotated[Path, typer.Option(help="results folder (resumable)")] = Path("results/paper"),
     video: Annotated[
-        str | None, typer.Option(help="also film one episode: CONTROLLER/CONDITION/TARGET[/REP]")
+        str | None, typer.Option(help="also film one episode: CONTROLLER/CONDITION/TARGET\\[/REP]")
     ] = None,
 ) -> None:
     """The paper's protocol: every controller x conditions x p1-p3 x repetitions, then a report."""

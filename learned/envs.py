@@ -24,6 +24,7 @@ from pettingzoo import ParallelEnv
 
 from decentral.agents import AGENT_NAMES, AGENTS
 from decentral.conditions import get_condition
+from decentral.errors import SimulationError
 from decentral.learned.kinematics import SIGNAL_ORDER, ModelConfig, RewardConfig
 from decentral.learned.ppo import action_scale
 from decentral.observability import get_observation_set
@@ -75,19 +76,29 @@ class _ReachCore:
         self.signals = self.world.reset(target, seed=seed)
         self.distance = float(np.linalg.norm(self.signals["ee_pos"] - target))
         self.steps = 0
+        self.failure = ""
         return self.signals
 
-    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool]:
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool]:
+        """``(signals, reward, terminated, truncated)``; an unstable simulation terminates
+        the episode (reward 0, reason in ``info()["failure"]``) instead of raising."""
         command = np.clip(action, -1.0, 1.0) * self.scale
-        self.signals = self.world.step({"base": command[:2], "arm": command[2:]})
+        self.steps += 1
+        try:
+            self.signals = self.world.step({"base": command[:2], "arm": command[2:]})
+        except SimulationError as exc:
+            self.failure = str(exc)
+            return self.signals, 0.0, True, False
         d = float(np.linalg.norm(self.signals["ee_pos"] - self.signals["target"]))
         reward = shared_reward(self.reward_cfg, d, self.distance, action, self.signals["arm_q"])
         self.distance = d
-        self.steps += 1
-        return self.signals, reward, self.steps >= self.episode_steps
+        return self.signals, reward, False, self.steps >= self.episode_steps
 
     def info(self) -> dict[str, Any]:
-        return {"distance": self.distance}
+        info: dict[str, Any] = {"distance": self.distance}
+        if self.failure:
+            info["failure"] = self.failure
+        return info
 
 
 def _vector(signals: dict[str, np.ndarray], names) -> np.ndarray:
@@ -121,8 +132,8 @@ class ReachEnv(gymnasium.Env):
         return _vector(signals, self.signal_names), self.core.info()
 
     def step(self, action):
-        signals, reward, truncated = self.core.step(np.asarray(action, dtype=float))
-        return _vector(signals, self.signal_names), reward, False, truncated, self.core.info()
+        signals, reward, terminated, truncated = self.core.step(np.asarray(action, dtype=float))
+        return _vector(signals, self.signal_names), reward, terminated, truncated, self.core.info()
 
 
 class ReachParallelEnv(ParallelEnv):
@@ -177,13 +188,13 @@ class ReachParallelEnv(ParallelEnv):
             full[:2] = actions["base"]
         if "arm" in actions:
             full[2:] = actions["arm"]
-        _, reward, truncated = self.core.step(full)
+        _, reward, terminated, truncated = self.core.step(full)
         agents = list(self.agents)
         obs = self._observations()
         rewards = {a: reward for a in agents}
-        terminations = {a: False for a in agents}
+        terminations = {a: terminated for a in agents}
         truncations = {a: truncated for a in agents}
         infos = {a: self.core.info() for a in agents}
-        if truncated:
+        if terminated or truncated:
             self.agents = []
         return obs, rewards, terminations, truncations, infos

@@ -92,6 +92,8 @@ def test_a_failed_episode_exits_1_with_its_reason(monkeypatch, capsys):
 
 
 def test_every_command_has_help(monkeypatch, capsys):
-    for command in ("list", "run", "sweep", "report", "bench", "export", "train"):
-        code, out, _ = _cli(monkeypatch, capsys, command, "--help")
+    commands = ["list", "run", "sweep", "report", "bench", "export", "train"]
+    subcommands = [("bench", name) for name in ("paper", "loop", "ikpi", "workers")]
+    for command in [(c,) for c in commands] + subcommands:
+        code, out, _ = _cli(monkeypatch, capsys, *command, "--help")
         assert code == 0 and "Usage" in out
