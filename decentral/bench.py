@@ -58,7 +58,7 @@ def loop_throughput(seconds: float = 20.0, repeats: int = 20) -> dict[str, float
 
 def ikpi_overhead(steps: int = 400) -> dict[str, float]:
     """Time of a centralized IK-PI ``act`` versus the bare ``mink.solve_ik`` it wraps, on the
-    same configurations (replayed from an episode). Goal: ratio <= 1.5."""
+    same problems (states replayed from an episode to p3). Goal: ratio <= 1.5."""
     import mink
 
     from decentral.controllers.ikpi import SOLVER, CentralizedIKPI
@@ -76,22 +76,29 @@ def ikpi_overhead(steps: int = 400) -> dict[str, float]:
         recorded.append(obs)
         signals = world.step(controller.act(obs))
     ik = controller.ik
-    t0 = time.perf_counter()
-    for obs in recorded:
-        controller.act(obs)
-    act_time = (time.perf_counter() - t0) / steps
-    t0 = time.perf_counter()
-    for _ in recorded:
-        mink.solve_ik(
-            ik.configuration,
-            [ik.ee_task, ik.posture_task],
-            world.control_dt,
-            SOLVER,
-            damping=1e-6,
-            limits=ik.limits,
-            constraints=ik.constraints,
-        )
-    bare_time = (time.perf_counter() - t0) / steps
+    # Each replayed step: the controller's whole act, then the bare solve_ik on exactly the
+    # QP that act just posed (same configuration, same task targets). Best of 3 passes.
+    act_time = bare_time = float("inf")
+    for _ in range(3):
+        act_total = bare_total = 0.0
+        for obs in recorded:
+            t0 = time.perf_counter()
+            controller.act(obs)
+            t1 = time.perf_counter()
+            mink.solve_ik(
+                ik.configuration,
+                [ik.ee_task, ik.posture_task],
+                world.control_dt,
+                SOLVER,
+                damping=1e-6,
+                limits=ik.limits,
+                constraints=ik.constraints,
+            )
+            t2 = time.perf_counter()
+            act_total += t1 - t0
+            bare_total += t2 - t1
+        act_time = min(act_time, act_total / steps)
+        bare_time = min(bare_time, bare_total / steps)
     return {
         "ikpi_step_us": act_time * 1e6,
         "bare_solve_ik_us": bare_time * 1e6,
