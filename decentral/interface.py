@@ -56,7 +56,11 @@ class Controller(abc.ABC):
         """Map per-agent observations to per-agent commands."""
 
     def status(self) -> Mapping[str, float]:
-        """Numbers worth tracing after each step (solver status, fallbacks, ...)."""
+        """Numbers worth tracing after each step (solver status, fallbacks, ...).
+
+        Each is traced per step and summed per episode (``<key>_sum``). Keys ending in
+        ``_time`` are wall-clock seconds: they are reported with the episode's timing, apart
+        from the results, which stay bit-identical for a seed."""
         return {}
 
 

@@ -158,13 +158,17 @@ def run_episode(
     metrics = episode_metrics(trace.time, trace.distance, optimum, success_tol)
     if status != "ok":
         metrics["success"] = metrics["reached_optimum"] = False
-    stats = {f"{key}_sum": float(np.nansum(column)) for key, column in trace.status.items()}
+    # status keys ending in "_time" are wall-clock seconds: they go with the timing, so the
+    # results proper stay bit-reproducible from the seed
+    sums = {f"{key}_sum": float(np.nansum(column)) for key, column in trace.status.items()}
+    stats = {k: v for k, v in sums.items() if not k.endswith("_time_sum")}
     has_steps = trace.length > 1
     timing = {
         "wall_time": _time.perf_counter() - started,
         "loop_time": loop_time,
         "controller_time_mean": float(np.nanmean(trace.controller_time)) if has_steps else 0.0,
         "controller_time_max": float(np.nanmax(trace.controller_time)) if has_steps else 0.0,
+        **{k: v for k, v in sums.items() if k.endswith("_time_sum")},
     }
     return EpisodeResult(
         controller=team.name,

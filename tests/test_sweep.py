@@ -41,7 +41,8 @@ def test_resume_skips_finished_episodes(tmp_path):
 
 
 def test_two_workers_give_the_same_files_as_one(tmp_path):
-    specs = _specs(["ikpi-decentralized"])
+    # an MPC too: its per-step solve times are wall clock and must stay out of the files
+    specs = _specs(["ikpi-decentralized", "mpc-centralized"])
     run_sweep(specs, out=tmp_path / "one", workers=1)
     run_sweep(specs, out=tmp_path / "two", workers=2)
     for path in sorted((tmp_path / "one" / "episodes").glob("*.json")):
