@@ -110,7 +110,27 @@ class _MinkIK:
         )
 
 
-class CentralizedIKPI(Controller):
+class _PIController(Controller):
+    """What the IK-PI family shares: the PI law, the control period, a per-step failure flag."""
+
+    #: name of the traced per-step failure flag (summed per episode as ``<key>_sum``)
+    failure_key = "ik_failures"
+
+    def __init__(self, kp: float, ki: float) -> None:
+        self.pi = CartesianPI(kp=kp, ki=ki)
+        self.failed = 0  # 1 when this step's solve failed
+        self.dt = 0.05  # until reset() gives the task's control period
+
+    def reset(self, task: Task) -> None:
+        self.dt = task.control_dt
+        self.pi.reset()
+        self.failed = 0
+
+    def status(self) -> dict[str, float]:
+        return {self.failure_key: self.failed}
+
+
+class CentralizedIKPI(_PIController):
     """Whole-body IK-PI on the global observation, driving base and arm."""
 
     agents = ("base", "arm")
@@ -118,17 +138,10 @@ class CentralizedIKPI(Controller):
     name = "ikpi-centralized"
 
     def __init__(self, kp: float = 1.5, ki: float = 0.5, posture_cost: float = 1e-2) -> None:
-        self.pi = CartesianPI(kp=kp, ki=ki)
+        super().__init__(kp, ki)
         self.ik = _MinkIK(position_cost=1.0, posture_cost=posture_cost, freeze_base=False)
         self._base_v = mjm.index("base_qvel")
         self._arm_v = mjm.index("arm_qvel")
-        self.failed = 0  # 1 when this step's solve failed; summed per episode
-        self.dt = 0.05  # until reset() gives the task's control period
-
-    def reset(self, task: Task) -> None:
-        self.dt = task.control_dt
-        self.pi.reset()
-        self.failed = 0
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         self.failed = 0
@@ -144,11 +157,8 @@ class CentralizedIKPI(Controller):
         v = np.cos(pose[2]) * vx + np.sin(pose[2]) * vy
         return {"base": np.array([v, omega]), "arm": qdot[self._arm_v]}
 
-    def status(self) -> dict[str, float]:
-        return {"ik_failures": self.failed}
 
-
-class BaseIKPI(Controller):
+class BaseIKPI(_PIController):
     """The base agent: steers the observed end effector in the plane with ``(v, omega)``.
 
     QP: ``min ||J w - u_xy||^2 + damping ||w||^2`` over ``w = (v, omega)`` within the
@@ -158,17 +168,11 @@ class BaseIKPI(Controller):
     agents = ("base",)
     observation_set = "local"
     name = "ikpi-base"
+    failure_key = "qp_failures"
 
     def __init__(self, kp: float = 1.5, ki: float = 0.5, damping: float = 1e-4) -> None:
-        self.pi = CartesianPI(kp=kp, ki=ki)
+        super().__init__(kp, ki)
         self.damping = damping
-        self.failed = 0
-        self.dt = 0.05  # until reset() gives the task's control period
-
-    def reset(self, task: Task) -> None:
-        self.dt = task.control_dt
-        self.pi.reset(2)
-        self.failed = 0
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         self.failed = 0
@@ -187,11 +191,8 @@ class BaseIKPI(Controller):
             w = np.zeros(2)
         return {"base": w}
 
-    def status(self) -> dict[str, float]:
-        return {"qp_failures": self.failed}
 
-
-class ArmIKPI(Controller):
+class ArmIKPI(_PIController):
     """The arm agent: moves the end-effector height to the target's with mink.
 
     It cannot see the base, so it works in its own mount frame (base frozen at the origin):
@@ -212,20 +213,13 @@ class ArmIKPI(Controller):
         posture_cost: float = 1e-2,
         lever_cost: float = 0.3,
     ) -> None:
-        self.pi = CartesianPI(kp=kp, ki=ki)
+        super().__init__(kp, ki)
         self.ik = _MinkIK(
             position_cost=[lever_cost, lever_cost, 1.0], posture_cost=posture_cost, freeze_base=True
         )
         self._arm_v = mjm.index("arm_qvel")
         self._kinematics = Kinematics()
         self._home_offset = self._kinematics.arm_only_ee_position(spec.ARM_HOME)
-        self.failed = 0
-        self.dt = 0.05  # until reset() gives the task's control period
-
-    def reset(self, task: Task) -> None:
-        self.dt = task.control_dt
-        self.pi.reset()
-        self.failed = 0
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         self.failed = 0
@@ -240,9 +234,6 @@ class ArmIKPI(Controller):
             self.failed = 1
             return {"arm": np.zeros(7)}
         return {"arm": qdot[self._arm_v]}
-
-    def status(self) -> dict[str, float]:
-        return {"ik_failures": self.failed}
 
 
 def decentralized_ikpi() -> list[Controller]:
