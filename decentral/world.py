@@ -200,8 +200,6 @@ class World:
         return self.data.site_xpos[self._ee_site].copy()
 
     def _external_forces(self) -> list[tuple[int, np.ndarray]]:
-        if not self._pushers:
-            return []
         forces = [(self._bodies[f.body], f.external_force(self.time)) for f in self._pushers]
         return [(body, force) for body, force in forces if force is not None]
 
