@@ -3,19 +3,30 @@
 Each control step the PI law turns the end-effector error ``e = p* - p`` into a desired
 Cartesian velocity ``u``; the IK finds joint velocities ``qdot`` solving
 
-    min ||J qdot - u||^2 + w_post ||q + qdot dt - q_home||^2
+    min ||J qdot - u||^2 + w ||qdot dt||^2
     s.t. joint position and velocity limits, and  -sin(yaw) xdot + cos(yaw) ydot = 0,
 
 the last row being the base's non-holonomic (no side-slip) constraint, which mink lacks.
+The regularization is a mink ``DampingTask`` on the arm (``posture_gain = 0``, the default).
+The former ``PostureTask`` toward the home pose with mink's default gain 1 -- the whole
+correction ``q_home - q`` asked for in one step -- is kept as ``posture_gain = 1``
+(``ikpi-centralized-legacy``): with a dead arm it plans, every step, a homing motion that
+saturates the joint velocities and that the base "cancels", a false fixed point far from the
+optimum (``docs/controllers.md``).
 
-* :class:`CentralizedIKPI` -- one whole-body IK on the global observation.
+* :class:`CentralizedIKPI` -- one whole-body IK on the global observation
+  (:class:`LegacyCentralizedIKPI`: the same with the gain-1 posture task).
 * :class:`BaseIKPI` + :class:`ArmIKPI` -- the decentralized pair, each on its local set:
   the base sees its pose, the end effector and the target, so it treats the arm as the rigid
   lever ``r = p_ee - p_base`` it observes and steers ``p_ee`` in the plane through
   ``d(p_ee)/dt = (cos yaw, sin yaw) v + omega * (-r_y, r_x)``; the arm sees only its joints,
-  the end effector and the target -- it does not know the base's yaw, so it works on the one
-  direction yaw does not rotate, the height ``z``, while holding the end effector's
-  horizontal offset in its own mount frame at home (so the base's lever stays long).
+  the end effector and the target: it moves the height, and takes the plane too when it sees
+  that nothing else moves the hand, with the base yaw it estimates from its own observations
+  (:class:`~decentral.controllers.fdi.hand.HandMotionObserver`).
+* :class:`HeightArmIKPI` -- the height-only arm (the pair ``ikpi-decentralized-height``): it
+  works on the one direction yaw does not rotate, the height ``z``, while holding the end
+  effector's horizontal offset in its own mount frame at home (so the base's lever stays
+  long); with the base dead it leaves the plane undone.
 """
 
 from __future__ import annotations
@@ -58,7 +69,15 @@ class NonHolonomicConstraint(mink.Task):
 
 
 class _MinkIK:
-    """mink problem on the shared MuJoCo model: EE position task, posture, limits."""
+    """mink problem on the shared MuJoCo model: EE position task, regularization, limits.
+
+    ``posture_gain = 0``: a ``DampingTask`` of ``posture_cost`` on the arm (minimum-norm joint
+    velocities, no posture target); ``> 0``: a ``PostureTask`` toward the home pose with that
+    gain (mink's default 1 asks for the whole correction in one step). ``base_damping``: the
+    same damping on the base DOFs (0: the base moves for free). ``lm_damping``: mink's
+    Levenberg-Marquardt damping of the position task (larger for larger errors): it keeps a
+    stretched arm reaching for a point out of reach from chattering at the singularity.
+    """
 
     def __init__(
         self,
@@ -148,7 +167,10 @@ class _PIController(Controller):
 
 
 class CentralizedIKPI(_PIController):
-    """Whole-body IK-PI on the global observation, driving base and arm."""
+    """Whole-body IK-PI on the global observation, driving base and arm.
+
+    ``posture_gain``: 0 (default) regularizes the arm with a damping task; 1 is the former
+    posture task toward home (:class:`LegacyCentralizedIKPI`)."""
 
     agents = ("base", "arm")
     observation_set = "global"
@@ -186,6 +208,18 @@ class CentralizedIKPI(_PIController):
         vx, vy, omega = qdot[self._base_v]
         v = np.cos(pose[2]) * vx + np.sin(pose[2]) * vy
         return {"base": np.array([v, omega]), "arm": qdot[self._arm_v]}
+
+
+class LegacyCentralizedIKPI(CentralizedIKPI):
+    """``ikpi-centralized-legacy``: the whole-body IK-PI with the former posture task, toward
+    home at mink's default gain 1 -- kept to show the false fixed point it creates when the
+    arm is dead (``docs/controllers.md``)."""
+
+    name = "ikpi-centralized-legacy"
+    variant_of = "ikpi-centralized"  # teaching: not in "*"
+
+    def __init__(self, kp: float = 1.5, ki: float = 0.5, posture_cost: float = 1e-2) -> None:
+        super().__init__(kp, ki, posture_cost, posture_gain=1.0)
 
 
 class BaseIKPI(_PIController):
@@ -244,13 +278,17 @@ class HeightArmIKPI(_PIController):
         posture_cost: float = 1e-2,
         lever_cost: float = 0.3,
         posture_gain: float = 0.0,
+        hold_gain: float | None = 5.0,
+        lm_damping: float = 10.0,
     ) -> None:
         super().__init__(kp, ki)
+        self.hold_gain = hold_gain
         self.ik = _MinkIK(
             position_cost=[lever_cost, lever_cost, 1.0],
             posture_cost=posture_cost,
             freeze_base=True,
             posture_gain=posture_gain,
+            lm_damping=lm_damping,
         )
         self._arm_v = mjm.index("arm_qvel")
         self._kinematics = Kinematics()
@@ -262,7 +300,8 @@ class HeightArmIKPI(_PIController):
         u_z = self.pi((o["target"] - o["ee_pos"]) * [0, 0, 1], self.dt)[2]
         here = self._kinematics.arm_only_ee_position(o["arm_q"])
         # horizontal: back toward the home lever; vertical: the PI velocity
-        desired = np.array([*((self._home_offset[:2] - here[:2]) / self.dt), u_z])
+        gain = 1.0 / self.dt if self.hold_gain is None else self.hold_gain
+        desired = np.array([*(gain * (self._home_offset[:2] - here[:2])), u_z])
         return self._solve(self.ik, o["arm_q"], desired)
 
     def _solve(self, ik: _MinkIK, arm_q: np.ndarray, desired: np.ndarray) -> dict:
@@ -281,10 +320,11 @@ class ArmIKPI(HeightArmIKPI):
     height always follows the PI law on the target's height. The plane depends on who moves
     the hand, which a :class:`~decentral.controllers.fdi.HandMotionObserver` tells from the
     arm's own observations: while the base moves it (the hand does not move as the arm's own
-    joints move it), the arm leaves the plane to the base and eases the hand back to its
-    home offset from the base (gain ``hold_gain``), so the lever the base steers with stays
-    long; once nobody else moves the hand, the arm takes the plane too: the PI velocity on
-    the 3-D error, turned into its mount frame by the base yaw the same observer estimates.
+    joints move it), the arm leaves the plane to the base and holds the hand's offset from
+    the base where it was when the base took over (home at the start; gain ``hold_gain``),
+    so the lever the base steers with stays long and is not yanked; once nobody else moves
+    the hand, the arm takes the plane too: the PI velocity on the 3-D error, turned into its
+    mount frame by the base yaw the same observer estimates.
     With the base dead the arm alone reaches the target, or as close as its reach allows;
     with the base alive, at the end of the approach, it helps.
     """
@@ -304,8 +344,7 @@ class ArmIKPI(HeightArmIKPI):
     ) -> None:
         from decentral.controllers.fdi.hand import HandMotionObserver
 
-        super().__init__(kp, ki, posture_cost, lever_cost, posture_gain)
-        self.hold_gain = hold_gain
+        super().__init__(kp, ki, posture_cost, lever_cost, posture_gain, hold_gain, lm_damping)
         self.reach_ik = _MinkIK(
             position_cost=1.0,
             posture_cost=posture_cost,
@@ -352,3 +391,6 @@ def decentralized_ikpi() -> list[Controller]:
 def decentralized_ikpi_height() -> list[Controller]:
     """The height-only pair: :class:`BaseIKPI` + :class:`HeightArmIKPI`."""
     return [BaseIKPI(), HeightArmIKPI()]
+
+
+decentralized_ikpi_height.variant_of = "ikpi-decentralized"  # teaching: not in "*"

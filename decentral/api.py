@@ -20,7 +20,13 @@ from decentral.conditions import get_condition
 from decentral.errors import ConfigError
 from decentral.interface import Team, controller_label
 from decentral.metrics import summarize
-from decentral.registry import available_controllers, build_team, check_spec, declared_agents
+from decentral.registry import (
+    available_controllers,
+    build_team,
+    check_spec,
+    declared_agents,
+    variant_of,
+)
 from decentral.results import has_episodes, load_frame
 from decentral.runner import EpisodeResult, run_episode
 from decentral.scenario import EpisodeSpec, Scenario, check_dynamics, load_scenario
@@ -81,7 +87,8 @@ def run(
 
 def resolve_controllers(names: list[str] | tuple[str, ...]) -> list[str]:
     """Expand ``"*"`` into every registered controller that drives both agents on its own
-    or is a composed pair; single-agent parts like ``ikpi-base`` are left out (what a
+    or is a composed pair; single-agent parts like ``ikpi-base`` and teaching variants
+    (:func:`decentral.registry.variant_of`) are left out (what a
     controller drives is what it declares: see :func:`decentral.registry.declared_agents`)."""
     out: list[str] = []
     for name in names:
@@ -89,7 +96,7 @@ def resolve_controllers(names: list[str] | tuple[str, ...]) -> list[str]:
             out.extend(
                 n
                 for n in sorted(available_controllers())
-                if _drives_every_agent(n) and n not in out
+                if _drives_every_agent(n) and variant_of(n) is None and n not in out
             )
         elif name not in out:
             out.append(name)

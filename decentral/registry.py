@@ -83,6 +83,19 @@ def declared_agents(spec: str) -> tuple[str, ...]:
     return tuple(agents)
 
 
+@functools.cache
+def variant_of(spec: str) -> str | None:
+    """The controller a registered teaching variant varies (its ``variant_of`` attribute),
+    or None. ``"*"`` leaves variants out: they are there to show a mechanism, not to
+    compete; name them to run them."""
+    try:
+        factory = _load_factory(spec)
+    except ConfigError:
+        return None
+    parent = getattr(factory, "variant_of", None)
+    return parent if isinstance(parent, str) else None
+
+
 def _import_from_cwd(module_name: str) -> Any:
     """``importlib.import_module`` with the current directory searched first, as with
     ``python -m`` (a console script has its own folder on ``sys.path``, not the cwd)."""

@@ -58,3 +58,88 @@ def test_a_target_out_of_any_reach_is_a_result_not_a_crash():
     assert result.metrics["optimum"] > 1.0  # the model says: unreachable by this much
     assert result.metrics["final_distance"] >= result.metrics["optimum"] - 1e-6
     assert not result.metrics["success"] and not result.metrics["diverged"]
+
+
+# --- issue 11: the posture artifact, locked joints, the 3-D arm -------------------------
+# a quick-scenario episode (p3, repetition 2): its perturbed start leaves the arm far from home
+P3_REP2 = ((-1.991, -0.97, 0.575), 1241756798)
+
+
+def test_damping_fixes_the_posture_fixed_point_under_perturbed_start():
+    """The legacy gain-1 posture task plans a homing motion of the dead arm every step and
+    the base cancels its predicted effect: a false fixed point far from the optimum. The
+    damping task has no such pull."""
+    target, seed = P3_REP2
+    fixed = run_episode(build_team("ikpi-centralized"), target, "perturbed_start", seed, 10.0)
+    legacy = run_episode(
+        build_team("ikpi-centralized-legacy"), target, "perturbed_start", seed, 10.0
+    )
+    assert fixed.metrics["gap_to_optimum"] <= 0.01
+    assert legacy.metrics["gap_to_optimum"] > 0.3
+
+
+@pytest.mark.parametrize("controller", ["ikpi-centralized", "ikpi-decentralized"])
+def test_both_ikpi_reach_with_a_locked_elbow(controller):
+    result = run_episode(build_team(controller), PAPER_TARGETS["p1"], "locked_elbow", duration=10)
+    assert result.metrics["gap_to_optimum"] <= 0.01
+
+
+def test_the_legacy_posture_stalls_with_a_locked_elbow():
+    result = run_episode(build_team("ikpi-centralized-legacy"), PAPER_TARGETS["p1"],
+                         "locked_elbow", duration=10)  # fmt: skip
+    assert result.metrics["gap_to_optimum"] > 0.1
+
+
+def test_the_3d_arm_reaches_alone_when_the_base_is_dead():
+    result = run_episode(build_team("ikpi-decentralized"), PAPER_TARGETS["p1"], "disabled_base",
+                         duration=10.0)  # fmt: skip
+    assert result.metrics["optimum"] < 1e-3  # p1 is within the arm's reach
+    assert result.metrics["gap_to_optimum"] <= 0.02
+    assert result.controller_stats["ikpi-arm.arm_reaching_sum"] > 0
+    height = run_episode(build_team("ikpi-decentralized-height"), PAPER_TARGETS["p1"],
+                         "disabled_base", duration=10.0)  # fmt: skip
+    assert height.metrics["gap_to_optimum"] > 0.3  # the height-only arm leaves the plane
+
+
+def test_the_3d_arm_leaves_the_plane_to_a_working_base():
+    """Nominal: the arm reaches in 3-D only once the base has stopped moving the hand."""
+    result = run_episode(build_team("ikpi-decentralized"), PAPER_TARGETS["p2"], duration=10.0)
+    assert result.metrics["final_distance"] <= 0.01
+    reaching = result.trace.status["ikpi-arm.arm_reaching"]
+    assert reaching[:20].sum() == 0  # not while the base drives (the first second)
+
+
+def test_the_arm_estimates_the_base_yaw_from_its_own_observations():
+    import numpy as np
+
+    from decentral.controllers.fdi import HandMotionObserver
+    from decentral.interface import Task
+    from decentral.world import World
+
+    target = np.array(PAPER_TARGETS["p3"])  # the base turns by about 150 degrees
+    world, observer = World("nominal"), HandMotionObserver()
+    team = build_team("ikpi-decentralized-height")
+    now = world.reset(target)
+    team.reset(Task(target, world.control_dt, 10.0))
+    errors = []
+    for _ in range(200):
+        observer.update(now.observed["arm_q"], now.observed["ee_pos"])
+        yaw = now.true["base_pose"][2]
+        errors.append(abs(np.arctan2(np.sin(observer.yaw - yaw), np.cos(observer.yaw - yaw))))
+        now = world.step(team.act(now.observed))
+    assert max(errors) < 0.05 and abs(now.true["base_pose"][2]) > 2.0
+
+
+# the geometric optimum of (0, 0, 2.5) in nominal: 2.5 m above the floor is 0.8235 m above the
+# highest point the hand reaches (tests/test_mpc.py checks it against decentral.optimum,
+# which takes seconds for an unreachable target: the episodes here skip it)
+HIGH, HIGH_OPTIMUM = [0.0, 0.0, 2.5], 0.8235
+
+
+@pytest.mark.parametrize("name", ["ikpi-centralized", "ikpi-decentralized"])
+def test_every_ikpi_ends_at_the_optimum_for_a_target_above_all_reach(name, monkeypatch):
+    from decentral import runner
+
+    monkeypatch.setattr(runner, "geometric_optimum", lambda *args: HIGH_OPTIMUM)
+    result = run_episode(build_team(name), HIGH, duration=20.0)
+    assert abs(result.metrics["final_distance"] - HIGH_OPTIMUM) <= 0.01

@@ -244,3 +244,81 @@ def test_builds_from_import_specs():
     assert [c.name for c in pair.controllers] == ["mpc-base", "mpc-arm"]
     assert all(c.observation_set == "local" for c in pair.controllers)
     assert pair.controllers[0].horizon == 10
+
+
+# --- issue 11: the 3-D arm, reachable goals, fault-aware bounds --------------------------
+def test_the_3d_arm_mpc_reaches_alone_when_the_base_is_dead():
+    result = run_episode(Team(decentralized_mpc()), TARGETS["p1"], "disabled_base", duration=6.0)
+    assert result.status == "ok", result.reason
+    assert result.metrics["optimum"] < 1e-3
+    assert result.metrics["gap_to_optimum"] <= 0.02
+    assert result.controller_stats["mpc-arm.arm_reaching_sum"] > 0
+
+
+def test_arm_reach_parameters_turn_the_error_into_the_arm_frame():
+    arm = spec.ARM_HOME + 0.1
+    local = Kinematics().ee_position(np.zeros(3), arm)
+    ee, target, yaw = np.array([1.0, 2.0, 0.7]), np.array([1.1, 1.9, 0.6]), 0.6
+    _, p = problems.arm_reach_parameters(arm, ee, target, yaw, reach=True)
+    c, s = np.cos(yaw), np.sin(yaw)
+    turned = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]) @ (target - ee)
+    np.testing.assert_allclose(p[:3], local + turned, atol=1e-12)
+    assert p[3] == 1.0 and np.allclose(p[4:], local[:2])
+    assert problems.arm_reach_parameters(arm, ee, target, yaw, reach=False)[1][3] == 0.0
+    # a goal out of the arm's reach is moved onto its ball, 2 mm inside
+    _, far = problems.arm_reach_parameters(arm, ee, target + [2.0, 0, 0], yaw, reach=True)
+    assert np.linalg.norm(far[:3] - problems.SHOULDER) == pytest.approx(problems.REACH - 0.002)
+
+
+def test_the_reach_ball_matches_the_model_and_the_geometric_optimum():
+    """The shoulder and reach radius the MPCs aim unreachable targets with: the shoulder is
+    the model's joint 2, and the optimum of a far target with the base fixed is its distance
+    minus the reach."""
+    import pinocchio as pin
+
+    from decentral.conditions import InitialState, get_condition
+    from decentral.optimum import geometric_optimum
+    from decentral.robot.pinocchio_model import configuration
+
+    kinematics = Kinematics()
+    pin.forwardKinematics(
+        kinematics.model, kinematics.data, configuration(np.zeros(3), spec.ARM_HOME)
+    )
+    joint2 = kinematics.data.oMi[kinematics.model.getJointId("panda_joint2")].translation
+    np.testing.assert_allclose(joint2, problems.SHOULDER, atol=1e-4)
+    start = InitialState(np.zeros(3), spec.ARM_HOME.copy())
+    far = np.array([0.3, 2.0, 0.7])
+    expected = np.linalg.norm(far - problems.SHOULDER) - problems.REACH
+    assert geometric_optimum(far, get_condition("disabled_base"), start) == pytest.approx(
+        expected, abs=1e-3
+    )
+    high = np.array([0.0, 0.0, 2.5])
+    goal = problems.reachable_goal(high, np.zeros(3), base_moves=True, margin=0.002)
+    assert goal[2] == pytest.approx(problems.SHOULDER[2] + problems.REACH - 0.002)
+    np.testing.assert_array_equal(
+        problems.reachable_goal(np.array(TARGETS["p1"]), np.zeros(3), True, 0.002),
+        TARGETS["p1"],
+    )
+
+
+@pytest.mark.parametrize("pair", [False, True])
+def test_mpcs_end_at_the_optimum_for_a_target_above_all_reach(centralized, pair, monkeypatch):
+    from decentral import runner
+
+    optimum = 2.5 - problems.SHOULDER[2] - problems.REACH  # the reach ball, checked above
+    monkeypatch.setattr(runner, "geometric_optimum", lambda *args: optimum)
+    team = Team(decentralized_mpc()) if pair else centralized
+    result = run_episode(team, [0.0, 0.0, 2.5], "nominal", duration=20.0)
+    assert abs(result.metrics["final_distance"] - optimum) <= 0.01
+
+
+def test_command_bounds_can_freeze_a_command_on_every_stage():
+    controller = CentralizedMPC(horizon=5)
+    lower, upper = -np.ones(9), np.ones(9)
+    lower[3] = upper[3] = 0.0
+    controller.ocp.set_command_bounds(lower, upper)
+    controller.reset(Task(np.array([1.0, 0.5, 0.6]), 0.05, 1.0))
+    out = controller.act(_obs(controller, _signals((1.0, 0.5, 0.6))))
+    assert out["arm"][1] == 0.0
+    u, _ = controller.predicted()
+    assert np.all(u[:, 3] == 0.0) and np.all(np.abs(u) <= 1.0 + 1e-9)

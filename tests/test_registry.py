@@ -10,7 +10,7 @@ from decentral import (
     resolve_controllers,
     run_episode,
 )
-from decentral.registry import declared_agents, drives
+from decentral.registry import declared_agents, drives, variant_of
 
 
 def test_builtin_controllers_register_through_entry_points():
@@ -54,14 +54,23 @@ def test_bad_controller_specs(spec, error, message):
 
 def test_star_is_every_controller_that_drives_both_agents_as_each_declares():
     assert resolve_controllers(["*"]) == [
-        "ikpi-centralized", "ikpi-decentralized", "marl-global", "marl-partial",
-        "mpc-centralized", "mpc-decentralized", "sarl",
+        "ikpi-centralized", "ikpi-decentralized", "ikpi-fdi", "marl-global", "marl-partial",
+        "mpc-centralized", "mpc-decentralized", "mpc-fdi", "sarl",
     ]  # fmt: skip
     assert declared_agents("ikpi-base") == ("base",)  # a class: its agents attribute
     assert declared_agents("marl-partial-arm") == ("arm",)  # a factory: @drives
     assert declared_agents("mpc-decentralized") == ("base", "arm")
     assert declared_agents("plugins:forward_factory") == AGENT_NAMES  # declares nothing
     assert declared_agents("no_such_module:X") == AGENT_NAMES  # fails when it runs
+
+
+def test_teaching_variants_are_named_not_swept():
+    assert variant_of("ikpi-centralized-legacy") == "ikpi-centralized"
+    assert variant_of("mpc-decentralized-height") == "mpc-decentralized"
+    assert variant_of("ikpi-centralized") is None and variant_of("no_such_module:X") is None
+    assert resolve_controllers(["*", "ikpi-decentralized-height"])[-1] == (
+        "ikpi-decentralized-height"
+    )
 
 
 def test_drives_declares_a_factorys_agents():

@@ -10,7 +10,7 @@
 """
 
 from decentral.controllers.fdi.hand import HandMotionObserver
-from decentral.controllers.fdi.monitor import DOFS, HealthMonitor, ServoModel
+from decentral.controllers.fdi.monitor import DOFS, HealthMonitor
 
 __all__ = [
     "DOFS",
@@ -18,7 +18,6 @@ __all__ = [
     "FaultAwareMPC",
     "HandMotionObserver",
     "HealthMonitor",
-    "ServoModel",
 ]
 
 

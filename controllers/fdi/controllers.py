@@ -19,6 +19,7 @@ as far as it can.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Mapping
 
 import mink
@@ -135,24 +136,23 @@ class FaultAwareMPC(_FaultAware, CentralizedMPC):
 
     name = "mpc-fdi"
 
-    def __init__(
-        self, *args, monitor: HealthMonitor | None = None, iterations: int = 2, **kwargs
-    ) -> None:
-        """As :class:`CentralizedMPC`, with two Gauss-Newton steps per control step by
-        default: with one, the real-time iteration makes the arm commands chatter (sign
-        flips every step) early in long approaches, motion the monitor cannot judge."""
+    def __init__(self, *args, monitor: HealthMonitor | None = None, **kwargs) -> None:
         self._init_monitor(monitor)
-        super().__init__(*args, iterations=iterations, **kwargs)
+        self._pending: deque[np.ndarray] = deque(maxlen=self.monitor.max_delay)
+        super().__init__(*args, **kwargs)
         self._health_applied = np.ones(len(DOFS))
 
     def reset(self, task: Task) -> None:
         super().reset(task)
         self._reset_monitor(task)
         self._health_applied = np.ones(len(DOFS))
+        self._pending.clear()
         self._apply_health()
 
     def _apply_health(self) -> None:
         health = self.monitor.health
+        # a dead base: aim an unreachable target at the nearest point of the arm's ball
+        self._base_moves = not (health[0] == 0 and health[1] == 0)
         bound = health * _LIMIT
         self.ocp.set_command_bounds(-bound, bound)
         # the last command, in actual velocities: what the plan continues from
@@ -167,8 +167,23 @@ class FaultAwareMPC(_FaultAware, CentralizedMPC):
             self._apply_health()
         return super().act(obs)
 
+    def _parameters(self, obs):
+        """As :class:`CentralizedMPC`; with the arm's commands late by ``d`` steps (a *late*
+        verdict), the plan starts from the arm as it will be when this step's command
+        arrives -- the observed joints plus the ``d`` commands already on their way (a Smith
+        predictor); the hand's model bias stays the one at the observed joints."""
+        x0, p = super()._parameters(obs)
+        delay = self.monitor.arm_delay()
+        if delay > 0 and self._pending:
+            pending = list(self._pending)[-delay:]
+            x0 = x0.copy()
+            x0[3:] = LIMITS.clip_arm_position(x0[3:] + self.control_dt * np.sum(pending, axis=0))
+        return x0, p
+
     def _commands(self, u):
-        return self._to_commands(u[:2], u[2:])
+        out = self._to_commands(u[:2], u[2:])
+        self._pending.append(out["arm"])
+        return out
 
     def status(self) -> dict[str, float]:
         return {**super().status(), **self._fdi_status()}

@@ -120,7 +120,8 @@ class HandMotionObserver:
         still = self.residual <= self.still_tolerance
         reach = float(np.linalg.norm(moved_arm))
         if still and reach >= self.min_motion and self.correction > 0:
-            seen = np.arctan2(np.cross(moved_arm, moved), moved_arm @ moved)
+            cross = moved_arm[0] * moved[1] - moved_arm[1] * moved[0]
+            seen = np.arctan2(cross, moved_arm @ moved)
             weight = self.correction * reach**2 / (reach**2 + self.noise**2) / self.window
             self.yaw = _wrap(self.yaw + weight * _wrap(seen - self.yaw))
         if still != self.base_still:

@@ -1,45 +1,49 @@
 """Actuator health from observations only: is the commanded motion executed?
 
 Each control step the monitor compares, per degree of freedom (base ``v``, base ``omega``,
-arm joints 1-7), the velocity a healthy actuator would show for the commands this
-controller sent with the velocity the robot reports (``base_vel``, ``arm_qd`` -- both
-free of ``sensor_noise``, which corrupts positions only):
+arm joints 1-7), how far a healthy actuator would have moved for the command this controller
+sent with how far it did, from ``base_vel``, ``arm_qd`` (free of ``sensor_noise``) and
+``arm_q`` (noised: 0.01 rad):
 
 * base -- the velocity servos are stiff: a healthy base moves at the command as the limits
   pass it, ``x_k = clip_base(command, x_{k-1}, dt)`` (the healthy model's own previous
-  velocity, not the observed one: a weak base must not pull its own expectation down);
-* arm -- the position servos track a reference integrated from the commands, lagging it by
-  ``tau = kv/kp = 0.1 s``; the healthy velocity is that first-order servo driven by the
-  commands (:class:`ServoModel`): reference ``q* += command dt``, position
-  ``q <- q* + (q - q*) exp(-dt/tau)``, velocity ``x = (q* - q) / tau``.
+  velocity, not the observed one: a weak base must not pull its own expectation down),
+  against ``y = base_vel``;
+* arm -- the position servos track a reference ``q*`` integrated from the commands (within
+  the joint range), ``kp (q* - q) = kv q' + M q''``; between control steps the fast part has
+  settled, so the reference is reconstructed from the measurements as ``q* ~ q + tau q'``
+  (``tau = kv/kp = 0.1 s``). A healthy joint's reference moves by the command:
+  ``x = (clip(q*_prev + command dt) - q*_prev) / dt`` against ``y = (q* - q*_prev) / dt``.
+  Reconstructing the reference from the measured state, rather than simulating the servo
+  from the commands, keeps the joints' inertial coupling out of the residual: an aggressive
+  plan (an RTI MPC's commands flipping sign each step) makes every joint's velocity deviate
+  from a per-joint model, not its reference.
 
 Both are smoothed by the same filters -- a two-step mean, then a first-order filter
-(``smoothing``) -- which remove the chatter a QP may command (a command alternating every
-step, which the servos' real dynamics pass less than the model does), then each DOF's
-**gain** ``g = sum x y / sum x^2`` is estimated with exponential forgetting (``forget``),
-only from DOFs that were asked to move
-(``sum x^2`` above ``excitation``) and that are not pressed against a joint limit (there the
-world clips the reference: unexecuted motion that is no fault). A healthy DOF has ``g ~ 1``,
-a dead one (disabled agent, stuck joint) ``g ~ 0``, a weakened one its scale (``weak_arm``:
-0.3). A verdict changes only after ``persistence`` consecutive excited steps agree:
+(``smoothing``) -- then each DOF's **gain** ``g = sum x y / sum x^2`` is estimated with
+exponential forgetting (``forget``), only from DOFs asked to move (``sum x^2`` above
+``excitation``). A healthy DOF has ``g ~ 1``, a dead one (disabled agent, stuck joint)
+``g ~ 0``, a weakened one its scale (``weak_arm``: 0.3). A DOF that responds out of phase
+(slowly, or late) has a low ``g`` but moves as much as asked, so a verdict judges
+``max(g, a)`` with ``a = rms(y) / rms(x)`` the amplitude ratio (capped at 1): dead or weak
+means *moves less*, not *moves differently*. A verdict changes only after ``persistence``
+consecutive excited steps agree:
 
-* **dead** -- ``g < dead_below``: the planner freezes the DOF (health 0);
-* **weak** -- ``g < weak_below``: the planner bounds the DOF's actual speed by ``g`` times
+* **dead** -- below ``dead_below``: the planner freezes the DOF (health 0);
+* **weak** -- below ``weak_below``: the planner bounds the DOF's actual speed by ``g`` times
   its limit and commands ``planned / g`` (never beyond the limit); health ``g``;
+* **late** -- ``g`` healthy, but at a delay of ``late_after`` control steps or more: the
+  monitor fits the expectation at each delay up to ``max_delay`` steps and keeps the
+  best-correlated one when its correlation exceeds ``late_correlation`` and that of no
+  delay by ``late_margin``, so a delayed actuator (``lagging_arm``) is not mistaken for a
+  weak one; health 1, the delay reported (:meth:`HealthMonitor.arm_delay`);
 * **healthy** -- ``g > healthy_above`` (hysteresis): health 1.
-
-* **late** -- the gain is healthy but at a delay of ``late_after`` control steps or more:
-  the monitor fits the expected velocity at each delay up to ``max_delay`` steps and keeps
-  the best-correlated one, so a delayed actuator (``lagging_arm``) is not mistaken for a
-  weak one; health 1, the delay reported.
 
 A dead DOF is no longer commanded, so no evidence comes back: the verdict latches for the
 episode (the faults here are permanent; recovery would need a probing command).
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -53,23 +57,6 @@ HEALTHY, WEAK, DEAD, LATE = 0, 1, 2, 3
 VERDICTS = ("healthy", "weak", "dead", "late")
 
 
-@dataclass
-class ServoModel:
-    """The healthy arm: first-order position servos on a reference integrated from the
-    commands (module docstring); :meth:`step` returns the velocity it predicts."""
-
-    tau: float = 0.1
-    dt: float = CONTROL_DT
-    reference: np.ndarray = field(default_factory=lambda: np.zeros(7))
-    position: np.ndarray = field(default_factory=lambda: np.zeros(7))
-
-    def step(self, command: np.ndarray) -> np.ndarray:
-        self.reference = self.reference + command * self.dt
-        decay = np.exp(-self.dt / self.tau)
-        self.position = self.reference + (self.position - self.reference) * decay
-        return (self.reference - self.position) / self.tau
-
-
 class HealthMonitor:
     """Per-DOF gain estimates and dead / weak / healthy verdicts (module docstring)."""
 
@@ -79,19 +66,21 @@ class HealthMonitor:
         excitation: tuple[float, float, float] = (0.03, 0.05, 0.15),
         smoothing: float = 0.3,
         dead_below: float = 0.15,
-        weak_below: float = 0.6,
+        weak_below: float = 0.5,
         healthy_above: float = 0.8,
         persistence: int = 8,
         max_delay: int = 10,
-        late_after: int = 2,
-        limit_margin: float = 0.1,
+        late_after: int = 3,
+        late_correlation: float = 0.6,
+        late_margin: float = 0.2,
+        tau: float = 0.1,
         control_dt: float = CONTROL_DT,
     ) -> None:
         """``excitation``: the RMS velocity (v [m/s], omega [rad/s], each joint [rad/s]) a
         DOF must have been asked for, over the forgetting window, before its gain counts;
-        ``smoothing``: the weight of the new sample in the filter on both signals;
-        ``limit_margin`` [rad]: a joint this close to a limit and commanded toward it gives
-        no evidence; thresholds on the gain as in the module docstring."""
+        ``smoothing``: the weight of the new sample in the filter on both signals; ``tau``
+        [s]: the arm servos' lag ``kv/kp``; ``persistence``: consecutive excited steps for a
+        verdict to change; the other thresholds as in the module docstring."""
         self.forget, self.persistence = forget, persistence
         self.dead_below, self.weak_below, self.healthy_above = (
             dead_below,
@@ -100,25 +89,27 @@ class HealthMonitor:
         )
         rms = np.array([excitation[0], excitation[1], *([excitation[2]] * 7)])
         self.min_energy = rms**2 / (1 - forget)
-        self.limit_margin, self.dt = limit_margin, control_dt
+        self.tau, self.dt = tau, control_dt
         self.smoothing = smoothing
         self.max_delay, self.late_after = max_delay, late_after
+        self.late_correlation, self.late_margin = late_correlation, late_margin
         self.reset()
 
     def reset(self) -> None:
         n = len(DOFS)
         # one row per candidate delay 0..max_delay (control steps)
         self.sxx, self.sxy = np.zeros((self.max_delay + 1, n)), np.zeros((self.max_delay + 1, n))
+        self.syy = np.zeros(n)
         self._history = np.zeros((self.max_delay + 1, n))  # smoothed expected, newest first
         self.delay = np.zeros(n, dtype=int)  # the best-fitting delay [steps]
         self._x, self._y = np.zeros(n), np.zeros(n)  # smoothed expected / observed
         self._last_x, self._last_y = np.zeros(n), np.zeros(n)
         self.gain = np.ones(n)  # the latest estimate (1 until excited)
+        self.amplitude = np.ones(n)  # RMS observed / RMS expected
         self.state = np.full(n, HEALTHY)
         self.health = np.ones(n)  # what the planner uses: 1, the weak gain, or 0
         self._votes = np.zeros(n, dtype=int)
         self._candidate = np.full(n, HEALTHY)
-        self.servo: ServoModel | None = None
         self.changed = False  # whether the last update changed a verdict
         self.steps = 0
         self.first_alarm_step: int | None = None
@@ -139,23 +130,22 @@ class HealthMonitor:
         acted. Returns whether a verdict changed (the planner must re-plan)."""
         self.changed = False
         self.steps += 1
+        reference = np.asarray(arm_q, dtype=float) + self.tau * np.asarray(arm_qd, dtype=float)
         if command is None:
-            self.servo = ServoModel(dt=self.dt, reference=np.array(arm_q, dtype=float),
-                                    position=np.array(arm_q, dtype=float))  # fmt: skip
             self._base_model = np.array(base_vel, dtype=float)
+            self._reference = reference
             return False
         command = np.asarray(command, dtype=float)
         base = LIMITS.clip_base(command[BASE], self._base_model, self.dt)
         self._base_model = base
-        arm = self.servo.step(LIMITS.clip_arm_velocity(command[ARM]))
+        # the arm: how far the servo reference should have moved (integrated as the world
+        # does, within the joint range) and how far it did
+        previous = self._reference
+        arm = (LIMITS.integrate_arm(previous, command[ARM], self.dt) - previous) / self.dt
+        moved = (reference - previous) / self.dt
+        self._reference = reference
         expected = np.concatenate([base, arm])
-        observed = np.concatenate([base_vel, arm_qd])
-        usable = np.ones(len(DOFS), dtype=bool)
-        q = np.asarray(arm_q)
-        pressing = ((q > LIMITS.arm_upper - self.limit_margin) & (command[ARM] > 0)) | (
-            (q < LIMITS.arm_lower + self.limit_margin) & (command[ARM] < 0)
-        )
-        usable[ARM] = ~pressing
+        observed = np.concatenate([base_vel, moved])
         a = self.smoothing
         # a two-step mean (it cancels a command alternating every step, the chatter a QP
         # may produce), then a first-order filter, the same on both signals
@@ -164,20 +154,31 @@ class HealthMonitor:
         self._x = (1 - a) * self._x + a * pair_x
         self._y = (1 - a) * self._y + a * pair_y
         self._history = np.vstack([self._x, self._history[:-1]])
-        x = np.where(usable, self._history, 0.0)  # (delays, DOFs)
-        y = np.where(usable, self._y, 0.0)
+        x, y = self._history, self._y  # (delays, DOFs), (DOFs,)
         self.sxx = self.forget * self.sxx + x * x
         self.sxy = self.forget * self.sxy + x * y
-        # per DOF the delay whose expected velocity best explains the observed one
-        score = self.sxy / np.sqrt(np.maximum(self.sxx, 1e-12))
-        best = np.argmax(score, axis=0)
+        self.syy = self.forget * self.syy + y * y
+        # per DOF the delay whose expected velocity best explains the observed one, if it
+        # correlates clearly better than none (else none)
+        rho = self.sxy / np.sqrt(np.maximum(self.sxx * self.syy, 1e-12))
+        best = np.argmax(rho, axis=0)
         columns = np.arange(len(DOFS))
+        clear = (rho[best, columns] > self.late_correlation) & (
+            rho[best, columns] > rho[0] + self.late_margin
+        )
+        best = np.where(clear, best, 0)
         sxx, sxy = self.sxx[best, columns], self.sxy[best, columns]
-        excited = sxx >= self.min_energy
+        # evidence only from DOFs asked to move, now (no delay) and at the chosen delay
+        excited = (sxx >= self.min_energy) & (self.sxx[0] >= self.min_energy)
         self.gain = np.where(excited, sxy / np.maximum(sxx, 1e-12), self.gain)
+        # how much the DOF moved at all, relative to what was asked: a slow or late actuator
+        # moves out of phase (low gain) but not less (amplitude ~1); a dead one does not move
+        self.amplitude = np.where(
+            excited, np.sqrt(self.syy / np.maximum(self.sxx[0], 1e-12)), self.amplitude
+        )
         self.delay = np.where(excited, best, self.delay)
         for i in np.flatnonzero(excited & (self.state != DEAD)):
-            self._vote(i, self.gain[i], self.delay[i])
+            self._vote(i, max(self.gain[i], min(self.amplitude[i], 1.0)), self.delay[i])
         weak = self.state == WEAK
         self.health = np.where(self.state == DEAD, 0.0, 1.0)
         self.health[weak] = np.clip(self.gain[weak], self.dead_below, 1.0)
@@ -221,7 +222,6 @@ class HealthMonitor:
             "fdi_changes": float(self.changed),
             "fdi_arm_delay": self.arm_delay() * self.dt,
         }
-        out.update(
-            {f"fdi_health_{name}": float(h) for name, h in zip(DOFS, self.health, strict=True)}
-        )
+        health = zip(DOFS, self.health, strict=True)
+        out.update({f"fdi_health_{name}": float(h) for name, h in health})
         return out

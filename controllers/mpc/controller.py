@@ -68,6 +68,7 @@ class RecedingHorizonMPC(Controller):
         time_limit: float | None = None,
         solver_options: Mapping | None = None,
         fail_at: Iterable[int] = (),
+        levenberg: float = 0.0,
     ) -> None:
         """``horizon`` stages of ``step`` seconds; ``solver``: ``"rti-osqp"`` (default, fast),
         ``"ipopt"`` (exact), ``"fatrop"`` (exact, structure-exploiting) or
@@ -76,10 +77,12 @@ class RecedingHorizonMPC(Controller):
         ``iterations``: Gauss-Newton steps per control step (RTI solvers); ``time_limit`` [s]:
         a solve taking longer counts as failed; ``solver_options``: casadi plug-in options,
         top-level keys replacing ours (e.g. ``{"osqp": {...}}``); ``fail_at``: control-step
-        indices at which the solve is treated as failed (fault injection for tests)."""
+        indices at which the solve is treated as failed (fault injection for tests);
+        ``levenberg``: Levenberg-Marquardt damping of each RTI step (see
+        :class:`~decentral.controllers.mpc.ocp.SolverOptions`; 0: none)."""
         if horizon < 1 or step <= 0:
             raise ValueError(f"horizon {horizon} must be >= 1 and step {step} > 0")
-        options = SolverOptions(solver, iterations, time_limit, solver_options)
+        options = SolverOptions(solver, iterations, time_limit, solver_options, levenberg)
         self.horizon, self.step, self.solver = int(horizon), float(step), solver
         self.weights = weights or Weights()
         self.time_limit = time_limit
@@ -219,13 +222,21 @@ class CentralizedMPC(RecedingHorizonMPC):
     observation_set = "global"
     name = "mpc-centralized"
     nx, nu = 10, 9
+    #: how far inside the reachable boundary an unreachable target is aimed at [m]
+    #: (:func:`problems.reachable_goal`)
+    reach_margin = 0.002
+    #: whether the plan may count on the base to move (the fault-aware MPC says when not)
+    _base_moves = True
 
     def _define(self) -> OCPProblem:
         return problems.whole_body_problem(self.weights, self.horizon, self.step)
 
     def _parameters(self, obs):
         o = obs["base"]
-        return problems.whole_body_parameters(o["base_pose"], o["arm_q"], o["ee_pos"], o["target"])
+        goal = problems.reachable_goal(
+            o["target"], o["base_pose"], self._base_moves, self.reach_margin
+        )
+        return problems.whole_body_parameters(o["base_pose"], o["arm_q"], o["ee_pos"], goal)
 
     def _commands(self, u):
         return {"base": u[:2].copy(), "arm": u[2:].copy()}
@@ -351,3 +362,6 @@ def decentralized_mpc(**params) -> list[Controller]:
 def decentralized_mpc_height(**params) -> list[Controller]:
     """The height-only pair :class:`BaseMPC` + :class:`HeightArmMPC` (same parameters)."""
     return [BaseMPC(**params), HeightArmMPC(**params)]
+
+
+decentralized_mpc_height.variant_of = "mpc-decentralized"  # teaching: not in "*"

@@ -64,12 +64,16 @@ class SolverOptions:
 
     ``iterations``: Gauss-Newton steps per control step (RTI solvers); ``time_limit`` [s]:
     ipopt's ``max_wall_time`` (the controller also counts a slower solve as failed);
-    ``overrides``: casadi plug-in options, top-level keys replacing the presets."""
+    ``overrides``: casadi plug-in options, top-level keys replacing the presets;
+    ``levenberg``: a Levenberg-Marquardt term ``levenberg * I`` added to each Gauss-Newton
+    QP's Hessian (RTI solvers; 0: none) -- a trust region on the step, for problems whose
+    Jacobian turns singular (a stretched arm reaching for a target out of reach)."""
 
     name: str = solvers.DEFAULT_SOLVER
     iterations: int = 1
     time_limit: float | None = None
     overrides: Mapping | None = None
+    levenberg: float = 0.0
 
     def __post_init__(self) -> None:
         solvers.check_solver(self.name)
@@ -86,6 +90,7 @@ class MultipleShootingOCP:
         nr = len(self.rate_index)
         self.nz = nz = nx + nr
         self.solver, self.iterations = options.name, options.iterations
+        self.levenberg = float(options.levenberg)
         p = ca.SX.sym("p", problem.n_params)
         zs = [ca.SX.sym(f"z{k}", nz) for k in range(horizon + 1)]
         us = [ca.SX.sym(f"u{k}", nu) for k in range(horizon)]
@@ -209,6 +214,8 @@ class MultipleShootingOCP:
         total = 0
         for _ in range(self.iterations):
             hess, grad, jac_g, gv = self.qp_data(w, p)
+            if self.levenberg > 0:
+                hess = hess + self.levenberg * ca.DM.eye(self.nw)
             gv = np.asarray(gv).ravel()
             sol = self.qp(
                 h=hess,

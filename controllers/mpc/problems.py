@@ -49,6 +49,35 @@ from decentral.robot.chain import casadi_ee_function
 from decentral.robot.unicycle import unicycle_step
 
 JOINT_MARGIN = 1e-3  # rad inside the URDF range, so the servo reference never saturates
+#: the arm's shoulder (joint 2 axis on joint 1 axis) in the base frame [m], and the hand's
+#: largest distance from it [m]: the hand reaches a ball of that radius around the shoulder
+#: (``tests/test_mpc.py`` checks both against the model and :mod:`decentral.optimum`)
+SHOULDER = np.array([0.389, 0.0, 0.7291])
+REACH = 0.9474
+
+
+def reachable_goal(
+    target: np.ndarray, base_pose: np.ndarray, base_moves: bool, margin: float
+) -> np.ndarray:
+    """The nearest point to ``target`` the hand can reach, ``margin`` inside the boundary:
+    with the base free, no higher than ``REACH - margin`` above the shoulder; with the base
+    fixed, within ``REACH - margin`` of it. A plan aimed at an unreachable point drives the
+    arm to a stretched, singular pose where a Gauss-Newton (RTI) step is ill-conditioned;
+    aimed at this goal it stays regular (the final gap to the geometric optimum is about
+    ``margin``)."""
+    target = np.asarray(target, dtype=float)
+    radius = REACH - margin
+    if base_moves:
+        if target[2] <= SHOULDER[2] + radius:
+            return target
+        return np.array([target[0], target[1], SHOULDER[2] + radius])
+    c, s = np.cos(base_pose[2]), np.sin(base_pose[2])
+    x = base_pose[0] + c * SHOULDER[0] - s * SHOULDER[1]
+    y = base_pose[1] + s * SHOULDER[0] + c * SHOULDER[1]
+    shoulder = np.array([x, y, SHOULDER[2]])
+    offset = target - shoulder
+    distance = float(np.linalg.norm(offset))
+    return target if distance <= radius else shoulder + offset * radius / distance
 
 
 @dataclass(frozen=True)
@@ -291,14 +320,18 @@ def arm_reach_parameters(
     yaw: float,
     reach: bool,
     hold: np.ndarray | None = None,
+    margin: float = 0.002,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``x0 = q``; the goal in the arm's frame is the hand there plus the observed error
     turned by the estimated base ``yaw``: ``r(q) + R(-yaw) (target - ee_pos)`` (its height
-    is the height problem's ``z* - b_z``); ``hold`` defaults to the hand's reach now."""
+    is the height problem's ``z* - b_z``), when reaching moved onto the arm's reachable ball
+    (:func:`reachable_goal`, ``margin``); ``hold`` defaults to the hand's reach now."""
     q = np.asarray(arm_q, dtype=float)
     local = np.asarray(casadi_ee_function()(np.zeros(3), q)).ravel()
     error = np.asarray(target, dtype=float) - np.asarray(ee_pos, dtype=float)
     c, s = np.cos(yaw), np.sin(yaw)
     goal = local + np.array([c * error[0] + s * error[1], -s * error[0] + c * error[1], error[2]])
+    if reach:  # the base stands still: the arm's own ball is all it can reach
+        goal = reachable_goal(goal, np.zeros(3), base_moves=False, margin=margin)
     hold = local[:2] if hold is None else np.asarray(hold, dtype=float)
     return q.copy(), np.concatenate([goal, [1.0 if reach else 0.0], hold])
