@@ -4,7 +4,7 @@ Errors decentral raises on purpose are printed as one line on stderr (exit 2 for
 input, 1 otherwise); ``--debug`` shows the traceback instead, and the traceback of a failed
 episode's controller. Warnings are one line each on stderr.
 
-Plug-ins extend the command through two entry-point groups (the core imports none of them):
+Plug-ins extend the command through three entry-point groups (the core imports none of them):
 
 * ``decentral.cli``: ``NAME = "package.module:register"``, a callable ``register(app)``
   that adds commands to the root :class:`typer.Typer` ``app`` (``decentral train`` comes
@@ -12,7 +12,11 @@ Plug-ins extend the command through two entry-point groups (the core imports non
 * ``decentral.benchmarks``: ``NAME = "package.module:function"`` becomes
   ``decentral bench NAME``: the function's keyword parameters are its options, its
   docstring its help, and the JSON-serialisable dict it returns is printed as JSON
-  (``decentral bench ikpi`` is ``decentral.controllers.bench:ikpi``).
+  (``decentral bench ikpi`` is ``decentral.controllers.bench:ikpi``);
+* ``decentral.exporters``: ``KIND = "package.module:function"`` becomes
+  ``decentral export KIND SOURCE FILE``: ``function(source, path)`` writes the file and
+  returns what to print (``decentral export onnx sarl sarl.onnx`` is
+  ``decentral.learned.export:export_onnx``).
 
 A plug-in that fails to load costs one warning line on stderr; the rest works.
 """
@@ -687,15 +691,29 @@ def docs(
 
 @app.command()
 def export(
-    kind: Annotated[str, typer.Argument(help="urdf | mjcf")],
-    path: Annotated[Path, typer.Argument(help="output file")],
+    kind: Annotated[str, typer.Argument(help="urdf | mjcf | a plug-in kind (onnx: POLICY FILE)")],
+    args: Annotated[
+        list[str], typer.Argument(metavar="[SOURCE] FILE", help="what to export (plug-ins), file")
+    ],
 ) -> None:
-    """Export the composed Husky + Panda model."""
+    """Export the composed Husky + Panda model (urdf, mjcf), or what a plug-in exports
+    (``decentral.exporters`` entry points, e.g. onnx POLICY FILE: a learned policy)."""
     from decentral.robot import export_mjcf, export_urdf
 
     writers = {"urdf": export_urdf, "mjcf": export_mjcf}
-    if kind not in writers:
-        raise ConfigError(f"unknown export kind {kind!r}; accepted: urdf, mjcf")
+    plugins = {ep.name: ep for ep in _entry_points(EXPORT_GROUP) if ep.name not in writers}
+    if kind not in writers and kind not in plugins:
+        raise ConfigError(
+            f"unknown export kind {kind!r}; accepted: {', '.join([*writers, *plugins])}"
+        )
+    usage = "FILE" if kind in writers else "SOURCE FILE"
+    if len(args) != len(usage.split()):
+        raise ConfigError(f"export {kind} takes {usage}, got {len(args)} argument(s)")
+    if kind in plugins:
+        message = plugins[kind].load()(args[0], Path(args[1]))
+        console.print(message or f"wrote {args[1]}", markup=False, highlight=False, soft_wrap=True)
+        return
+    path = Path(args[0])
     try:
         writers[kind](path)
     except OSError as exc:
@@ -705,6 +723,7 @@ def export(
 
 CLI_GROUP = "decentral.cli"
 BENCHMARK_GROUP = "decentral.benchmarks"
+EXPORT_GROUP = "decentral.exporters"
 
 
 def _entry_points(group: str) -> list[EntryPoint]:
