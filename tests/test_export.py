@@ -171,3 +171,24 @@ def test_missing_extra_names_it(monkeypatch, tmp_path):
     monkeypatch.setattr(builtins, "__import__", no_onnx)
     with pytest.raises(Exception, match=r'the "export" extra: pip install "decentral\[export\]"'):
         export_onnx(_shipped("sarl"), tmp_path / "x.onnx")
+
+
+def test_the_docs_example_runs_and_matches_torch(monkeypatch, tmp_path):
+    """docs/deployment.md's numpy + onnxruntime block, on the exported shipped policy."""
+    import re
+    from pathlib import Path
+
+    from decentral.observability import Observation, get_observation_set
+
+    page = Path(__file__).parents[1] / "docs" / "deployment.md"
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), re.S)
+    assert len(blocks) == 1
+    monkeypatch.chdir(tmp_path)
+    export_onnx(_shipped("marl-partial"), tmp_path / "marl-partial.onnx")
+    scope: dict = {}
+    exec(blocks[0], scope)
+    signals, commands = scope["signals"], scope["commands"]
+    for c in load_controllers(_shipped("marl-partial")):
+        obs = {a: Observation(signals, get_observation_set(c.observation_set), a) for a in c.agents}
+        for agent, torch_cmd in c.act(obs).items():
+            assert np.abs(commands[agent] - torch_cmd).max() <= 1e-5
