@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +25,7 @@ from decentral.registry import (
     build_team,
     check_spec,
     declared_agents,
+    declared_runs,
     variant_of,
 )
 from decentral.results import has_episodes, load_frame
@@ -86,21 +87,41 @@ def run(
 
 
 def resolve_controllers(names: list[str] | tuple[str, ...]) -> list[str]:
-    """Expand ``"*"`` into every registered controller that drives both agents on its own
-    or is a composed pair; single-agent parts like ``ikpi-base`` and teaching variants
-    (:func:`decentral.registry.variant_of`) are left out (what a
-    controller drives is what it declares: see :func:`decentral.registry.declared_agents`)."""
+    """Expand the wildcards of a controller list.
+
+    ``"*"``: every registered controller that drives both agents on its own or is a
+    composed pair; single-agent parts like ``ikpi-base`` and teaching variants or
+    ablations (:func:`decentral.registry.variant_of`) are left out (what a controller
+    drives is what it declares: see :func:`decentral.registry.declared_agents`).
+    ``"NAME@*"``: ``NAME@K`` for every run ``K`` it declares (:func:`decentral.registry.runs`,
+    e.g. every shipped seed). ``"*@*"``: what ``"*"`` gives, each as all its runs."""
     out: list[str] = []
+
+    def add(items: Iterable[str]) -> None:
+        out.extend(n for n in items if n not in out)
+
     for name in names:
-        if name == "*":
-            out.extend(
+        if name in ("*", "*@*"):
+            star = [
                 n
                 for n in sorted(available_controllers())
-                if _drives_every_agent(n) and variant_of(n) is None and n not in out
-            )
-        elif name not in out:
-            out.append(name)
+                if _drives_every_agent(n) and variant_of(n) is None
+            ]
+            add(star if name == "*" else [r for n in star for r in _every_run(n)])
+        elif name.endswith("@*"):
+            base = name[:-2].strip()
+            every = _every_run(base)
+            if every == [base]:
+                raise ConfigError(f"controller {base!r} declares no runs; {name!r} is empty")
+            add(every)
+        else:
+            add([name])
     return out
+
+
+def _every_run(name: str) -> list[str]:
+    """``[NAME@K, ...]`` for the runs ``name`` declares, else ``[name]``."""
+    return [f"{name}@{r}" for r in declared_runs(name)] or [name]
 
 
 def _drives_every_agent(name: str) -> bool:

@@ -12,7 +12,7 @@ import numpy as np
 
 from decentral.agents import AGENTS
 from decentral.interface import Controller, Team
-from decentral.registry import available_controllers
+from decentral.registry import available_controllers, split_run
 from decentral.robot.mujoco_model import PHYSICS_DT, build_model, set_configuration
 from decentral.robot.spec import ARM_HOME
 from decentral.runner import run_episode
@@ -139,7 +139,7 @@ def controller_family(spec: str) -> str:
     registered = available_controllers()
     parts = [spec] if "=" not in spec else [p.partition("=")[2] for p in spec.split(",")]
     modules = []
-    for part in (p.strip() for p in parts):
+    for part in (split_run(p)[0] for p in parts):  # a run (sarl@3): its method's family
         path = registered.get(part, part)
         modules.append(path.partition(":")[0] if ":" in path else path)
     return "+".join(dict.fromkeys(modules))

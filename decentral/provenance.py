@@ -106,9 +106,9 @@ def plugin_source(name: str) -> dict[str, Any]:
 
 
 def _parts(spec: str) -> list[str]:
-    if "=" not in spec:
-        return [spec.strip()]
-    return [part.partition("=")[2].strip() for part in spec.split(",")]
+    """The controller names of a spec: mixes split, a run (``NAME@RUN``) dropped."""
+    parts = [spec] if "=" not in spec else [part.partition("=")[2] for part in spec.split(",")]
+    return [part.strip().partition("@")[0].strip() for part in parts]
 
 
 def plugins(specs: list[str] | tuple[str, ...]) -> dict[str, dict[str, Any]]:

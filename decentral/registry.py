@@ -4,7 +4,9 @@ A controller spec is one of
 
 * a registered name: ``ikpi-centralized``;
 * an import path: ``package.module:Class`` (or a factory function);
-* a per-agent mix: ``base=ikpi-base,arm=package.module:Class``.
+* a per-agent mix: ``base=ikpi-base,arm=package.module:Class``;
+* either of the first two with a run: ``NAME@RUN`` (e.g. one shipped seed of a trained
+  policy, ``sarl@3``), for a factory that declares its runs (:func:`runs`).
 
 A ``module:Class`` is imported as ``python -m`` would: the current directory is searched
 first, so ``mymodule:MyController`` finds ``./mymodule.py`` from the ``decentral`` console
@@ -19,6 +21,10 @@ controllers that the core composes into a :class:`~decentral.interface.Team`. Wh
 drives is read without building it: a class's ``agents`` attribute, or the agents a
 factory declares with :func:`drives`; one that declares nothing counts as driving every
 agent.
+
+A factory decorated with :func:`runs` is called with ``run="K"`` for ``NAME@K`` (and
+without it for the plain name: its default run); a run it does not list is an
+:class:`UnknownNameError` naming those it lists.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ import functools
 import importlib
 import os
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from importlib.metadata import entry_points
 from typing import Any, TypeVar
 
@@ -69,12 +75,52 @@ def drives(*agents: str) -> Callable[[F], F]:
     return declare
 
 
+def runs(lister: Callable[[], Sequence[str]], kind: str = "run") -> Callable[[F], F]:
+    """Declare that a factory accepts ``run=`` (``NAME@RUN``) and which values: ``lister()``,
+    read when a spec is checked, so what is installed now counts; ``kind`` names them in
+    errors (``"shipped seed"``)."""
+
+    def declare(factory: F) -> F:
+        factory.runs = lister  # type: ignore[attr-defined]
+        factory.run_kind = kind  # type: ignore[attr-defined]
+        return factory
+
+    return declare
+
+
+def split_run(spec: str) -> tuple[str, str | None]:
+    """``"sarl@3"`` -> ``("sarl", "3")``; ``"sarl"`` -> ``("sarl", None)``."""
+    name, sep, run = spec.strip().rpartition("@")
+    return (name.strip(), run.strip()) if sep else (spec.strip(), None)
+
+
+def declared_runs(name: str) -> list[str]:
+    """The runs the registered controller (or ``module:attr``) ``name`` declares
+    (:func:`runs`), in its order; ``[]`` if it declares none or cannot load."""
+    try:
+        factory = _load_factory(name)
+    except ConfigError:
+        return []
+    lister = getattr(factory, "runs", None)
+    return [str(v) for v in lister()] if callable(lister) else []
+
+
+def _check_run(name: str, factory: Callable[..., Any], run: str) -> None:
+    lister = getattr(factory, "runs", None)
+    if not callable(lister):
+        raise ConfigError(f"controller {name!r} declares no runs; use it as {name!r}, no '@'")
+    accepted = [str(v) for v in lister()]
+    if run not in accepted:
+        kind = getattr(factory, "run_kind", "run")
+        raise UnknownNameError(kind, f"{name}@{run}", [f"{name}@{v}" for v in accepted])
+
+
 @functools.cache
 def declared_agents(spec: str) -> tuple[str, ...]:
     """The agents the registered controller (or ``module:attr``) ``spec`` drives, as it
     declares them, without building it; every agent if it declares none or cannot load."""
     try:
-        factory = _load_factory(spec)
+        factory = _load_factory(split_run(spec)[0])
     except ConfigError:
         return AGENT_NAMES
     agents = getattr(factory, "agents", AGENT_NAMES)
@@ -89,7 +135,7 @@ def variant_of(spec: str) -> str | None:
     or None. ``"*"`` leaves variants out: they are there to show a mechanism, not to
     compete; name them to run them."""
     try:
-        factory = _load_factory(spec)
+        factory = _load_factory(split_run(spec)[0])
     except ConfigError:
         return None
     parent = getattr(factory, "variant_of", None)
@@ -139,7 +185,11 @@ def _load_factory(spec: str) -> Callable[..., Any]:
 
 
 def _instances(spec: str, params: dict[str, Any]) -> list[Any]:
-    factory = _load_factory(spec)
+    name, run = split_run(spec)
+    factory = _load_factory(name)
+    if run is not None:
+        _check_run(name, factory, run)
+        params = {**params, "run": run}
     try:
         made = factory(**params)
     except TypeError as exc:
@@ -206,12 +256,15 @@ def check_spec(spec: Any) -> str:
 
 
 def _check_single(spec: str) -> None:
-    if ":" in spec:
-        _load_factory(spec)  # imports the module: builds nothing
-    elif spec not in available_controllers():
+    name, run = split_run(spec)
+    if ":" not in name and name not in available_controllers():
         raise UnknownNameError(
-            "controller", spec, [*sorted(available_controllers()), "package.module:Class"]
+            "controller", name, [*sorted(available_controllers()), "package.module:Class"]
         )
+    if ":" in name or run is not None:
+        factory = _load_factory(name)  # imports the module: builds nothing
+        if run is not None:
+            _check_run(name, factory, run)
 
 
 def split_controllers(values: str | Iterable[str] | None) -> list[str] | None:

@@ -4,7 +4,9 @@
 ``report.md``, a self-contained ``report.html`` (figure embedded as base64 PNG) and
 ``figures/grid.png`` (rows: conditions, columns: targets; per controller, the median gap to
 the geometric optimum over time with its 10-90 % band across episodes) plus one
-``figures/<condition>.png`` per condition.
+``figures/<condition>.png`` per condition, and the statistics over runs of
+:mod:`decentral.report_runs` (IQM with bootstrap intervals, probabilities of improvement,
+``figures/profiles.png``, the paper's claims).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import numpy as np
 
 from decentral.errors import ConfigError
 from decentral.metrics import gap_trace, summarize
+from decentral.report_runs import runs_section, to_html
 from decentral.results import load_provenance, load_rows
 from decentral.task import OPTIMUM_TOL
 
@@ -237,6 +240,10 @@ def write_report(results: str | Path, out: str | Path | None = None) -> dict[str
     md += [summary_table(rows), _NOTES, "", "## Failed episodes", ""]
     md += [f"- {c} / {k}: {n} × {reason}" for c, k, reason, n in failures] or ["none"]
     md += ["", "## Gap to the geometric optimum", "", "![grid](figures/grid.png)", ""]
+    runs = runs_section(rows, folder)
+    if runs.figure is not None:
+        paths["profiles"] = runs.figure
+    md += ["## Statistics over runs", "", *runs.markdown]
     md += ["## Provenance", ""]
     md += [f"- {line}" for line in prov_lines]
     paths["markdown"] = folder / "report.md"
@@ -257,6 +264,7 @@ td{{text-align:right}}td:nth-child(-n+2){{text-align:left}}img{{max-width:100%}}
 <h2>Failed episodes</h2>{f"<ul>{fails}</ul>" if fails else "<p>none</p>"}
 <h2>Gap to the geometric optimum</h2>
 <img alt="gap to optimum grid" src="data:image/png;base64,{image}">
+<h2>Statistics over runs</h2>{to_html(runs.markdown, folder)}
 <h2>Provenance</h2><ul>{"".join(f"<li>{e(line)}</li>" for line in prov_lines)}</ul>
 </body></html>
 """

@@ -25,6 +25,8 @@ from decentral.observability import get_observation_set
 FORMAT = "decentral-policy"
 VERSION = 1
 CHECKPOINT_DIR = Path(__file__).parent / "checkpoints"
+#: the seed a plain name (``"sarl"``) loads; ``"sarl@3"`` picks another shipped one
+DEFAULT_SEED = 1
 _ACTOR_KEYS = (
     "agents",
     "observation_set",
@@ -87,12 +89,38 @@ def save_checkpoint(result: TrainResult, path: str | Path) -> Path:
     return path
 
 
+def shipped_dir(algo: str, family: str | None = None) -> Path:
+    """The folder of the shipped seeds of ``algo``: ``checkpoints/<algo>``, or
+    ``checkpoints/<family>/<algo>`` for an ablation family (``"paper-reward"``)."""
+    return CHECKPOINT_DIR / family / algo if family else CHECKPOINT_DIR / algo
+
+
+def shipped_seeds(algo: str, family: str | None = None) -> list[int]:
+    """The seeds shipped for ``algo`` (``seed<N>.pt`` files), ascending."""
+    folder = shipped_dir(algo, family)
+    found = [p.stem.removeprefix("seed") for p in folder.glob("seed*.pt")]
+    return sorted(int(s) for s in found if s.isdigit())
+
+
+def shipped_path(
+    algo: str, seed: int | None = None, family: str | None = None, suffix: str = ".pt"
+) -> Path:
+    """A shipped seed's file: ``seed<N>.pt``, ``seed<N>.json`` or ``seed<N>_curve.csv``
+    (``seed`` None: :data:`DEFAULT_SEED`)."""
+    return shipped_dir(algo, family) / f"seed{DEFAULT_SEED if seed is None else seed}{suffix}"
+
+
 def resolve(name_or_path: str | Path) -> Path:
-    """A shipped checkpoint by algorithm name (``"sarl"``) or a file path."""
+    """A checkpoint file from a path or a shipped name: ``"sarl"`` (its default seed),
+    ``"sarl@3"``, ``"paper-reward/sarl@2"``."""
     path = Path(name_or_path)
-    if path.suffix != ".pt" and not path.exists():
-        path = CHECKPOINT_DIR / f"{name_or_path}.pt"
-    return path
+    if path.suffix == ".pt" or path.exists():
+        return path
+    name, _, seed = str(name_or_path).partition("@")
+    family, _, algo = name.rpartition("/")
+    if seed and not seed.isdigit():
+        return shipped_dir(algo, family or None) / f"seed{seed}.pt"  # reported missing
+    return shipped_path(algo, int(seed) if seed else None, family or None)
 
 
 def load_checkpoint(name_or_path: str | Path) -> dict[str, Any]:

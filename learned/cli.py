@@ -17,48 +17,85 @@ console = Console()
 
 def train(
     algo: Annotated[str, typer.Argument(help="sarl | marl-global | marl-partial")],
-    out: Annotated[Path, typer.Option(help="folder for the policy, curve CSV and plot")] = Path(
-        "runs/train"
-    ),
-    steps: Annotated[
-        int | None, typer.Option(help="environment steps [default: the shipped run's]")
+    out: Annotated[
+        Path | None,
+        typer.Option(help="folder [default: runs/train; with --seeds runs/seeds]"),
     ] = None,
-    seed: Annotated[int | None, typer.Option(help="[default: the shipped run's]")] = None,
+    steps: Annotated[
+        int | None, typer.Option(help="environment steps [default: the shipped seeds']")
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(help="one seed [default: the shipped default]")
+    ] = None,
+    seeds: Annotated[
+        str | None,
+        typer.Option(help="many seeds: 1-5, 1,3,7 or 1-3,7; each into OUT/ALGO/seedN/"),
+    ] = None,
+    workers: Annotated[
+        int, typer.Option(help="with --seeds: seeds trained at once (0 = all cores)")
+    ] = 0,
+    backend: Annotated[str, typer.Option(help="with --seeds: local | ray")] = "local",
+    address: Annotated[
+        str | None, typer.Option(help="with --backend ray: a running cluster's address")
+    ] = None,
+    reward: Annotated[
+        str, typer.Option(help="tuned (ours) | paper (the paper's exact reward, the ablation)")
+    ] = "tuned",
     eval_every: Annotated[
-        int, typer.Option(help="MuJoCo evaluation every N steps; the best is kept")
-    ] = 1_000_000,
+        int | None,
+        typer.Option(help="MuJoCo evaluation every N steps; the best is kept [default: shipped]"),
+    ] = None,
     under_faults: Annotated[
         bool, typer.Option("--train-under-faults", help="also train under disabled/perturbed arms")
     ] = False,
 ) -> None:
-    """Train a policy on the batched model (defaults: the shipped checkpoint's seed and steps).
+    """Train a policy on the batched model, or many seeds of it (defaults: the shipped
+    seeds' steps and evaluation interval).
 
     On the same machine, the same seed gives bit-identical weights.
     On another machine, it gives a statistically equivalent policy: the weights may differ."""
-    from importlib import resources
-
+    from decentral.learned.checkpoint import shipped_path
+    from decentral.learned.seeds import parse_seeds, train_seeds
     from decentral.learned.train import train as run_training
     from decentral.storage import prepare_output_dir
+    from decentral.task import RewardConfig
 
-    shipped_file = resources.files("decentral.learned") / "checkpoints" / f"{algo}.json"
-    if not shipped_file.is_file():
+    rewards = {"tuned": None, "paper": "paper-reward"}
+    if reward not in rewards:
+        raise ConfigError(f"unknown reward {reward!r}; accepted: tuned, paper")
+    if seed is not None and seeds is not None:
+        raise ConfigError("give --seed N or --seeds SPEC, not both")
+    shipped_file = shipped_path(algo, None, rewards[reward], ".json")
+    if algo not in ("sarl", "marl-global", "marl-partial") or not shipped_file.is_file():
         raise ConfigError(f"unknown algorithm {algo!r}; accepted: sarl, marl-global, marl-partial")
     shipped = json.loads(shipped_file.read_text())
     steps = shipped["config"]["total_steps"] if steps is None else steps
-    seed = shipped["seed"] if seed is None else seed
+    eval_every = _shipped_eval_every(shipped) if eval_every is None else eval_every
     if steps < 1 or eval_every < 1:
         raise ConfigError(f"--steps and --eval-every must be >= 1, got {steps} and {eval_every}")
+    options = dict(total_steps=steps, eval_every=eval_every, train_under_faults=under_faults)
+    if reward == "paper":
+        options["reward"] = RewardConfig.paper()
+    if seeds is not None:
+        chosen = parse_seeds(seeds)
+        if workers < 0:
+            raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+        out = out or Path("runs/seeds")
+        done = train_seeds(algo, chosen, out, workers, backend, address, **options)
+        console.print_json(json.dumps(done, default=str))
+        console.print(f"wrote {out}/{algo}/seed{{{','.join(map(str, chosen))}}}/")
+        return
+    out = out or Path("runs/train")
+    seed = shipped["seed"] if seed is None else seed
     prepare_output_dir(out)
-    summary = run_training(
-        algo,
-        out_dir=out,
-        total_steps=steps,
-        seed=seed,
-        eval_every=eval_every,
-        train_under_faults=under_faults,
-    )
+    summary = run_training(algo, out_dir=out, seed=seed, **options)
     console.print_json(json.dumps(summary, default=str))
     console.print(f"wrote {out}/{algo}.pt, {algo}.json, {algo}_curve.csv, {algo}_curve.png")
+
+
+def _shipped_eval_every(shipped: dict) -> int:
+    """The interval of the shipped seed's MuJoCo evaluations (1 M steps if unknown)."""
+    return int(shipped.get("eval_every") or 1_000_000)
 
 
 def register(app: typer.Typer) -> None:

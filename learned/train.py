@@ -12,6 +12,7 @@ import csv
 import dataclasses
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ from decentral.errors import ConfigError
 from decentral.learned.batched import ModelConfig, RewardConfig
 from decentral.learned.checkpoint import config_dict, save_checkpoint
 from decentral.learned.ppo import ALGOS, PPOConfig, TrainResult, learn
+from decentral.provenance import provenance
 from decentral.task import SUCCESS_TOL
 
 #: fraction of training episodes with the arm disabled when ``train_under_faults`` is set
@@ -64,6 +66,7 @@ def train(
     keep_best: bool = True,
     eval_seed: int = 1,
     progress: bool = True,
+    on_update: Callable[[int, dict[str, float]], None] | None = None,
     **overrides: Any,
 ) -> dict[str, Any]:
     """Train ``algo`` ("sarl", "marl-global", "marl-partial"); return a summary dict.
@@ -72,8 +75,10 @@ def train(
     :mod:`decentral.learned.evaluate` periodically (its time is not counted as training);
     with ``stop_on_success`` training ends at the first nominal success; with ``keep_best``
     the saved policy is the snapshot with the lowest MuJoCo median final distance (p1-p3 and
-    random targets drawn with ``eval_seed``), else the last one. Extra keyword
-    arguments override :class:`~decentral.learned.ppo.PPOConfig` fields.
+    random targets drawn with ``eval_seed``), else the last one. ``on_update(steps, row)``
+    is called after every PPO update (another progress view). Extra keyword arguments
+    override :class:`~decentral.learned.ppo.PPOConfig` fields. The JSON records
+    :func:`decentral.provenance.provenance` (versions, machine, git commit).
     """
     cfg = make_config(algo, total_steps, seed, train_under_faults, **overrides)
     out = Path(out_dir)
@@ -83,6 +88,8 @@ def train(
     state.update(best=float("inf"), best_step=None)
 
     def maybe_evaluate(partial: TrainResult, row: dict[str, float]) -> bool:
+        if on_update is not None:
+            on_update(partial.steps, row)
         if not eval_every or partial.steps < state["next_eval"]:
             return False
         state["next_eval"] += eval_every
@@ -139,8 +146,10 @@ def train(
         "wall_time_s": round(total_wall, 2),
         "success_at": state["success_at"],
         "saved_step": state["best_step"] or result.steps,
+        "eval_every": eval_every,
         "evaluations": evaluations,
         "config": config_dict(cfg),
+        "provenance": provenance(algo=algo, seed=seed, total_steps=cfg.total_steps),
         "checkpoint": str(ckpt),
         "curve_csv": str(curve_csv),
         "curve_png": str(curve_png),

@@ -8,7 +8,7 @@ from decentral.controllers.ikpi import ArmIKPI
 from decentral.errors import CheckpointError
 from decentral.interface import Team
 from decentral.learned import policy
-from decentral.learned.checkpoint import CHECKPOINT_DIR, load_checkpoint
+from decentral.learned.checkpoint import DEFAULT_SEED, load_checkpoint, shipped_path
 from decentral.observability import Observation, get_observation_set
 from decentral.runner import run_episode
 from decentral.world import World
@@ -21,10 +21,10 @@ def _signals():
 
 @pytest.mark.parametrize("algo", ["sarl", "marl-global", "marl-partial"])
 def test_shipped_checkpoint_has_config_seed_and_curve(algo):
-    data = load_checkpoint(algo)
-    assert data["algo"] == algo and isinstance(data["seed"], int)
-    assert (CHECKPOINT_DIR / f"{algo}.json").is_file()
-    assert (CHECKPOINT_DIR / f"{algo}_curve.csv").read_text().startswith("step,")
+    data = load_checkpoint(algo)  # the plain name: the default seed
+    assert data["algo"] == algo and data["seed"] == DEFAULT_SEED
+    assert shipped_path(algo, suffix=".json").is_file()
+    assert shipped_path(algo, suffix="_curve.csv").read_text().startswith("step,")
 
 
 @pytest.mark.parametrize(
@@ -71,7 +71,7 @@ def test_corrupt_checkpoint_raises(tmp_path):
 
 
 def test_layout_mismatch_raises(tmp_path):
-    data = torch.load(CHECKPOINT_DIR / "marl-partial.pt", weights_only=True)
+    data = torch.load(shipped_path("marl-partial"), weights_only=True)
     data["actors"][0]["layout"] = [["base_pose", 3], ["target", 3], ["ee_pos", 3]]
     path = tmp_path / "swapped.pt"
     torch.save(data, path)
@@ -82,6 +82,6 @@ def test_layout_mismatch_raises(tmp_path):
 
 def test_agent_split_mismatch_raises():
     with pytest.raises(CheckpointError, match="splits agents"):
-        policy.sarl(CHECKPOINT_DIR / "marl-global.pt")
+        policy.sarl(shipped_path("marl-global"))
     with pytest.raises(CheckpointError, match="no actor driving exactly base"):
-        policy.marl_partial_base(CHECKPOINT_DIR / "sarl.pt")
+        policy.marl_partial_base(shipped_path("sarl"))

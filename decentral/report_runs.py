@@ -1,0 +1,217 @@
+"""The report's statistics over runs: IQM table, probabilities of improvement, performance
+profiles, a ranking stated only as far as the intervals support it, and the paper's claims.
+
+Methods and runs come from the controller specs (``sarl@3``: run 3 of ``sarl``; see
+:mod:`decentral.statistics`); every number is computed from the rows.
+"""
+
+from __future__ import annotations
+
+import base64
+import dataclasses
+import html
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from decentral.claims import check_claims
+from decentral.statistics import Estimate, Scores, iqm, pairwise, profiles, score_matrices
+
+#: gap thresholds of the performance profiles [m]
+TAUS = np.concatenate([[0.0], np.geomspace(0.002, 2.0, 40)])
+
+
+@dataclasses.dataclass
+class RunsSection:
+    """The section as markdown lines, and the figure it shows."""
+
+    markdown: list[str]
+    figure: Path | None
+
+
+def _order(conditions: Sequence[str]) -> list[str]:
+    return sorted(conditions, key=lambda c: (c != "nominal", c))
+
+
+def _runs_line(gaps: dict[str, dict[str, Scores]]) -> str:
+    runs: dict[str, tuple[str, ...]] = {}
+    for methods in gaps.values():
+        for method, scores in methods.items():
+            runs.setdefault(method, scores.runs)
+    parts = [
+        f"{m}: {len(r)} runs ({', '.join(r)})" if len(r) > 1 else f"{m}: 1 run"
+        for m, r in sorted(runs.items())
+    ]
+    return "Runs per method: " + "; ".join(parts) + "."
+
+
+def _iqm_table(gaps: dict[str, dict[str, Scores]], reps: int) -> tuple[list[str], dict]:
+    conditions = _order(gaps)
+    methods = sorted({m for c in gaps.values() for m in c})
+    estimates: dict[tuple[str, str], Estimate] = {}
+    for cond in conditions:
+        for method, scores in gaps[cond].items():
+            estimates[cond, method] = iqm(scores, reps)
+    lines = ["| method | " + " | ".join(conditions) + " |", "|---" * (len(conditions) + 1) + "|"]
+    for method in methods:
+        cells = [
+            f"{estimates[c, method]} ({estimates[c, method].runs}×"
+            f"{estimates[c, method].episodes // max(estimates[c, method].runs, 1)})"
+            if (c, method) in estimates
+            else "–"
+            for c in conditions
+        ]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    return lines, estimates
+
+
+def _pairs_tables(gaps: dict[str, dict[str, Scores]], reps: int) -> tuple[list[str], dict]:
+    lines: list[str] = []
+    found: dict[str, dict[tuple[str, str], Estimate]] = {}
+    for cond in _order(gaps):
+        several = {m: s for m, s in gaps[cond].items() if len(s.runs) > 1}
+        if len(several) < 2:
+            continue
+        pairs = found[cond] = pairwise(several, reps)
+        names = sorted(several)
+        lines += [f"**{cond}**: P(row has a lower gap than column)", ""]
+        lines += ["| | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+        for a in names:
+            cells = ["–" if a == b else str(pairs[a, b]) for b in names]
+            lines.append(f"| {a} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines, found
+
+
+def _ranking(pairs: dict[str, dict[tuple[str, str], Estimate]]) -> list[str]:
+    """Per condition, the pairs the intervals separate (P(improvement) interval above 1/2)
+    and the pairs they do not."""
+    lines = []
+    for cond, found in pairs.items():
+        names = sorted({a for a, _ in found})
+        better = [f"{a} < {b}" for a in names for b in names if a != b and found[a, b].low > 0.5]
+        open_ = [
+            f"{a} ~ {b}"
+            for i, a in enumerate(names)
+            for b in names[i + 1 :]
+            if found[a, b].low <= 0.5 and found[b, a].low <= 0.5
+        ]
+        text = f"- **{cond}**: lower gap, separated by the intervals: "
+        text += ", ".join(better) or "none"
+        text += "; not separated: " + (", ".join(open_) or "none") + "."
+        lines.append(text)
+    return lines
+
+
+def _plot_profiles(gaps: dict[str, dict[str, Scores]], path: Path, reps: int) -> Path:
+    conditions = _order(gaps)
+    fig, axes = plt.subplots(1, len(conditions), figsize=(4.2 * len(conditions), 3.3), dpi=100,
+                             squeeze=False, sharey=True)  # fmt: skip
+    for ax, cond in zip(axes[0], conditions, strict=True):
+        found = profiles(gaps[cond], TAUS, reps)
+        for i, (method, (curve, band)) in enumerate(sorted(found.items())):
+            colour = f"C{i % 10}"
+            runs = len(gaps[cond][method].runs)
+            ax.plot(TAUS, curve, color=colour, lw=1.4, label=f"{method} ({runs} runs)")
+            ax.fill_between(TAUS, band[0], band[1], color=colour, alpha=0.15)
+        ax.set_xscale("symlog", linthresh=0.01)
+        ax.set_xlabel("τ: gap to optimum [m]")
+        ax.set_title(cond, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("fraction of episodes with gap ≤ τ")
+    axes[0][-1].legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _claims(rows: Sequence[dict[str, Any]], reps: int) -> list[str]:
+    verdicts = check_claims(rows, reps=reps)
+    if not verdicts:
+        return ["The rows lack sarl, marl-global or marl-partial under the paper's faults."]
+    lines = []
+    for suffix, found in verdicts.items():
+        label = "methods as shipped" if not suffix else f"methods named *{suffix}*"
+        lines += [f"**{label}**", ""]
+        for v in found:
+            lines.append(f"- {v['claim']} — **{v['verdict']}**")
+            lines += [f"  - {e}" for e in v["evidence"]]
+        lines.append("")
+    return lines
+
+
+NOTES = (
+    "Statistics over runs (rliable): a method's runs are its controller specs NAME@RUN "
+    "(e.g. shipped seeds); a task is one episode setting (target and repetition), the same "
+    "for every method. IQM: interquartile mean of the final gap to the optimum over all "
+    "runs x tasks, with a stratified-bootstrap 95 % interval over runs (a method with one "
+    "run has no between-run interval; the cell shows runs x tasks). A failed episode counts "
+    "as an infinite gap. P(improvement): the probability that a random run of the row "
+    "method ends closer to the optimum than one of the column method on a random task "
+    "(ties 1/2), with an independent stratified bootstrap over each method's runs, for "
+    "methods with several runs. Profiles: the fraction of episodes with gap <= tau."
+)
+
+
+def runs_section(rows: Sequence[dict[str, Any]], folder: Path, reps: int = 1000) -> RunsSection:
+    """The markdown of the section and its profile figure (``figures/profiles.png``)."""
+    gaps = score_matrices(rows)
+    if not gaps:
+        return RunsSection(["no complete tasks to compare"], None)
+    table, _ = _iqm_table(gaps, reps)
+    pair_lines, pairs = _pairs_tables(gaps, reps)
+    figure = _plot_profiles(gaps, folder / "figures" / "profiles.png", min(reps, 500))
+    md = [_runs_line(gaps), "", "### IQM of the gap to the optimum [m], 95 % interval", ""]
+    md += [*table, "", "### Probability of improvement", ""]
+    md += pair_lines or ["fewer than two methods with several runs: no pairwise table", ""]
+    md += ["### Ranking the intervals support", ""]
+    md += [*(_ranking(pairs) or ["no pair of methods with several runs"]), ""]
+    md += ["### Performance profiles", "", "![profiles](figures/profiles.png)", ""]
+    md += ["### The paper's claims", "", *_claims(rows, reps), NOTES, ""]
+    return RunsSection(md, figure)
+
+
+def to_html(lines: Sequence[str], folder: Path) -> str:
+    """The few markdown forms :func:`runs_section` writes, as HTML (images embedded)."""
+    out: list[str] = []
+    table: list[list[str]] = []
+
+    def inline(text: str) -> str:
+        text = html.escape(text)
+        return re.sub(
+            r"\*\*(.+?)\*\*", r"<b>\1</b>", re.sub(r"(?<!\*)\*([^*]+)\*(?!\*)", r"<i>\1</i>", text)
+        )
+
+    def flush() -> None:
+        if table:
+            head, *body = [r for r in table if not set("".join(r)) <= set("-")]
+            out.append("<table><tr>" + "".join(f"<th>{inline(c)}</th>" for c in head) + "</tr>")
+            out.extend("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in body)
+            out.append("</table>")
+            table.clear()
+
+    for line in lines:
+        if line.startswith("|"):
+            table.append([c.strip() for c in line.strip().strip("|").split("|")])
+            continue
+        flush()
+        if image := re.fullmatch(r"!\[(.*)\]\((.+)\)", line):
+            data = base64.b64encode((folder / image[2]).read_bytes()).decode()
+            out.append(f'<img alt="{html.escape(image[1])}" src="data:image/png;base64,{data}">')
+        elif line.startswith("### "):
+            out.append(f"<h3>{inline(line[4:])}</h3>")
+        elif line.lstrip().startswith("- "):
+            out.append(f"<ul><li>{inline(line.lstrip()[2:])}</li></ul>")
+        elif line:
+            out.append(f"<p>{inline(line)}</p>")
+    flush()
+    return "\n".join(out)

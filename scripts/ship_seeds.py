@@ -1,0 +1,44 @@
+"""Ship finished seed runs: copy ``RUNS/{tuned,paper}/<algo>/seed<N>/`` (those with a
+``DONE`` file) into ``learned/checkpoints/[paper-reward/]<algo>/seed<N>.*`` and redraw each
+method's across-seeds learning-curve figure (``curves.png`` beside its seeds).
+
+    python scripts/ship_seeds.py [RUNS] [--commit SHA] [--eval-every N]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from decentral.learned.checkpoint import CHECKPOINT_DIR, shipped_dir
+from decentral.learned.curves import plot_seed_curves
+from decentral.learned.ppo import ALGOS
+from decentral.learned.seeds import ship_run
+
+FAMILIES = {"tuned": None, "paper": "paper-reward"}  # run folder -> shipped family
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="?", default="runs/seeds", type=Path)
+    parser.add_argument("--commit", help="the git commit the runs were trained at")
+    parser.add_argument("--eval-every", type=int, help="their evaluation interval, if unrecorded")
+    args = parser.parse_args()
+    extra = {"trained_at_commit": args.commit, "source": str(args.runs)} if args.commit else {}
+    defaults = {"eval_every": args.eval_every} if args.eval_every else {}
+    for folder, family in FAMILIES.items():
+        for algo in ALGOS:
+            for run in sorted((args.runs / folder / algo).glob("seed*")):
+                seed = run.name.removeprefix("seed")
+                if not seed.isdigit() or not (run / "DONE").is_file():
+                    print(f"skip {run} (not finished)")
+                    continue
+                ship_run(run, algo, int(seed), family, CHECKPOINT_DIR, extra, defaults)
+                print(f"shipped {run} -> {shipped_dir(algo, family)}/seed{seed}.*")
+            figure = plot_seed_curves(algo, shipped_dir(algo, family) / "curves.png", family)
+            if figure:
+                print(f"drew {figure}")
+
+
+if __name__ == "__main__":
+    main()

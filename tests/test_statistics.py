@@ -1,0 +1,173 @@
+"""Statistics over runs: rliable's estimators on method x run groups, the paper's claims
+checked from data, and the report section."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from rliable import metrics as rlm
+
+from decentral import statistics as st
+from decentral.claims import CONTRADICTED, OPEN, SUPPORTED, check_claims, claim_suffixes
+from decentral.report_runs import runs_section, to_html
+
+
+def _row(controller, condition, target, rep, gap, *, diverged=False, success=None, ok=True):
+    metrics = {
+        "gap_to_optimum": gap,
+        "diverged": diverged,
+        "success": gap < 0.03 if success is None else success,
+    }
+    return {
+        "controller": controller,
+        "condition": condition,
+        "target_label": target,
+        "repetition": rep,
+        "status": "ok" if ok else "failed",
+        "metrics": metrics if ok else None,
+    }
+
+
+def _rows(gap_of, conditions=("nominal",), runs=("1", "2", "3"), tasks=6, **flags):
+    """Rows of every method (``gap_of[method](run, task)``) x run x task."""
+    rows = []
+    for cond in conditions:
+        for method, gap in gap_of.items():
+            for run in runs:
+                for t in range(tasks):
+                    extra = {k: f(method, cond, run, t) for k, f in flags.items()}
+                    rows.append(_row(f"{method}@{run}", cond, f"p{t % 3}", t // 3,
+                                     gap(cond, run, t), **extra))  # fmt: skip
+    return rows
+
+
+def test_broadcast_probability_of_improvement_is_rliables():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x = rng.integers(0, 4, (rng.integers(1, 6), 7)).astype(float)
+        y = rng.integers(0, 4, (rng.integers(1, 6), 7)).astype(float)
+        x[0, 0], y[-1, 1] = math.inf, math.inf
+        assert st.probability_of_improvement(x, y) == pytest.approx(
+            rlm.probability_of_improvement(x, y)
+        )
+
+
+def test_score_matrices_group_by_method_and_run_and_keep_common_tasks():
+    rows = [
+        _row("a@1", "nominal", "p1", 0, 0.1),
+        _row("a@2", "nominal", "p1", 0, 0.2),
+        _row("a@1", "nominal", "p2", 0, 0.3),
+        _row("a@2", "nominal", "p2", 0, 0.0, ok=False),
+        _row("a@2", "nominal", "p3", 0, 0.5),  # a@1 lacks p3: left out
+        _row("b", "nominal", "p1", 0, 0.4),
+        _row("b", "nominal", "p2", 0, math.nan),
+        _row("b", "nominal", "p3", 0, 0.4),
+    ]
+    scores = st.score_matrices(rows)["nominal"]
+    assert set(scores) == {"a", "b"}
+    assert scores["a"].runs == ("1", "2") and scores["b"].runs == ("",)
+    assert scores["a"].tasks == (("p1", 0), ("p2", 0))
+    np.testing.assert_array_equal(scores["a"].values, [[0.1, 0.3], [0.2, math.inf]])
+    np.testing.assert_array_equal(scores["b"].values, [[0.4, math.inf]])
+    assert st.method_and_run("marl-partial@3") == ("marl-partial", "3")
+
+
+def test_iqm_interval_is_over_runs():
+    values = np.array([[1.0, 2.0, 3.0, 4.0], [2.0, 3.0, 4.0, 5.0], [10.0, 11.0, 12.0, 13.0]])
+    scores = st.Scores(("1", "2", "3"), tuple((i,) for i in range(4)), values)
+    est = st.iqm(scores, reps=300)
+    assert est.value == pytest.approx(rlm.aggregate_iqm(values))
+    assert est.low < est.value < est.high and est.runs == 3 and est.episodes == 12
+    assert st.iqm(scores, reps=300) == est  # seeded: reproducible
+    one = st.iqm(st.Scores(("1",), scores.tasks, values[:1]), reps=100)
+    assert one.low == one.value == one.high  # one run: no between-run interval
+
+
+def test_improvement_and_pairwise_complement():
+    rng = np.random.default_rng(0)
+    good = st.Scores(("1", "2", "3", "4"), tuple((i,) for i in range(10)), rng.random((4, 10)))
+    bad = st.Scores(good.runs, good.tasks, good.values + 1.0)
+    est = st.improvement(good, bad, reps=200)
+    assert est.value == 1.0 and est.low == 1.0  # lower is better: good always wins
+    assert st.improvement(good, good, reps=200).value == pytest.approx(0.5)
+    pairs = st.pairwise({"good": good, "bad": bad}, reps=200)
+    assert pairs["bad", "good"].value == pytest.approx(1 - pairs["good", "bad"].value)
+
+
+def test_profiles_are_fractions_at_or_below_tau():
+    values = np.array([[0.0, 0.1, 0.2, math.inf]] * 2)
+    scores = st.Scores(("1", "2"), tuple((i,) for i in range(4)), values)
+    found = st.profiles({"m": scores}, np.array([0.0, 0.1, 0.15, 10.0]), reps=50)
+    np.testing.assert_allclose(found["m"][0], [0.25, 0.5, 0.5, 0.75])
+    assert found["m"][1].shape == (2, 4)
+
+
+def test_curve_band_follows_the_runs():
+    curves = [np.linspace(1, 0.1, 8) * k for k in (0.8, 1.0, 1.2, 1.5)]
+    mid, low, high = st.curve_band(curves, reps=100)
+    assert mid.shape == low.shape == high.shape == (8,)
+    assert np.all(low <= mid + 1e-12) and np.all(mid <= high + 1e-12)
+    assert mid[0] > mid[-1]
+
+
+PAPER_LIKE = {
+    "sarl": lambda c, r, t: 0.3 + 0.01 * t,
+    "marl-global": lambda c, r, t: 1.5 + 0.01 * t,
+    "marl-partial": lambda c, r, t: 0.005 + 0.001 * t,
+}
+
+
+def _claims_rows(gap_of, diverges):
+    def success(m, c, r, t):
+        return m == "marl-partial"
+
+    return _rows(
+        gap_of, ("disabled_arm", "perturbed_start"), runs=("1", "2", "3", "4"),
+        diverged=lambda m, c, r, t: diverges(m), success=success,
+    )  # fmt: skip
+
+
+def test_the_papers_claims_are_judged_from_the_data():
+    rows = _claims_rows(PAPER_LIKE, lambda m: m == "marl-global")
+    verdicts = check_claims(rows, reps=200)[""]
+    assert [v["verdict"] for v in verdicts] == [SUPPORTED] * 4, verdicts
+    # the opposite data: sarl diverges and is worst, marl-global is stable
+    flipped = {"sarl": PAPER_LIKE["marl-global"], "marl-global": PAPER_LIKE["sarl"],
+               "marl-partial": PAPER_LIKE["marl-partial"]}  # fmt: skip
+    verdicts = check_claims(_claims_rows(flipped, lambda m: m == "sarl"), reps=200)[""]
+    assert [v["verdict"] for v in verdicts[:2]] == [CONTRADICTED, CONTRADICTED]
+    assert "marl-global diverged in 0 %" in verdicts[0]["evidence"][0]
+
+
+def test_a_claim_the_intervals_do_not_settle_is_not_resolved():
+    half = _claims_rows(PAPER_LIKE, lambda m: False)
+    for row in half:  # marl-global diverges in 2 of its 4 runs
+        if row["controller"] in ("marl-global@1", "marl-global@2"):
+            row["metrics"]["diverged"] = True
+    assert check_claims(half, reps=200)[""][0]["verdict"] == OPEN
+
+
+def test_claims_are_also_checked_for_an_ablation_suffix():
+    tuned = ["sarl", "marl-global", "marl-partial"]
+    methods = [*tuned, *(f"{m}-paper-reward" for m in tuned), "ikpi-centralized"]
+    assert claim_suffixes(methods) == ["", "-paper-reward"]
+    assert claim_suffixes(methods[:5]) == [""]
+
+
+def test_report_section_has_iqm_pairs_profiles_and_claims(tmp_path):
+    rows = _claims_rows(PAPER_LIKE, lambda m: m == "marl-global")
+    rows += [_row("ikpi-centralized", "disabled_arm", f"p{t % 3}", t // 3, 0.2) for t in range(6)]
+    section = runs_section(rows, tmp_path, reps=100)
+    md = "\n".join(section.markdown)
+    assert "| marl-partial | " in md and "(4×6)" in md and "(1×6)" in md
+    assert "P(row has a lower gap than column)" in md
+    assert "marl-partial < marl-global" in md and "marl-partial < sarl" in md
+    assert (
+        "Under the perturbed start, only MARL (partial) consistently succeeds. — **supported**"
+        in md
+    )
+    assert section.figure.read_bytes()[:4] == b"\x89PNG"
+    page = to_html(section.markdown, tmp_path)
+    assert "<table>" in page and "data:image/png;base64," in page
