@@ -12,8 +12,9 @@ counted as training time on either side. It stops at the first success or when i
 time reaches the cap (``minutes``).
 
 Ours: the median ``success_at.train_time`` over the shipped checkpoints' JSON files of
-``against`` (``sarl``: the same single agent and observation). Printed: the ratio SB3 time
-to success / ours, or its lower bound (SB3's training time at the cap / ours). Written to
+``against`` (``sarl``: the same single agent and observation), read again at the end.
+Printed: the ratio SB3 time to success / ours, or its lower bound (SB3's training time at
+the cap / ours). Written to
 ``out``: ``curves.csv`` and ``curves.png`` (median final distance vs training time, both
 trainers), ``race.json`` (the figures) and ``provenance.json``.
 """
@@ -250,6 +251,8 @@ def sb3_race(
     )
     started = time.perf_counter()
     run = train_sb3(minutes, envs, eval_every, seed, ours_s)
+    mine = ours(against)  # again: runs shipped meanwhile count
+    ours_s = mine["median_success_time"]
     hit = run["success_at"]
     sb3_s = hit["train_time"] if hit else run["train_time"]
     figures = {
