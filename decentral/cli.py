@@ -696,8 +696,8 @@ def export(
         list[str], typer.Argument(metavar="[SOURCE] FILE", help="what to export (plug-ins), file")
     ],
 ) -> None:
-    """Export the composed Husky + Panda model (urdf, mjcf), or what a plug-in exports
-    (``decentral.exporters`` entry points, e.g. onnx POLICY FILE: a learned policy)."""
+    """Export the composed Husky + Panda model (urdf FILE, mjcf FILE), or what a plug-in
+    of the decentral.exporters entry points exports (onnx POLICY FILE: a learned policy)."""
     from decentral.robot import export_mjcf, export_urdf
 
     writers = {"urdf": export_urdf, "mjcf": export_mjcf}
