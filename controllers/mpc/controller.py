@@ -69,6 +69,7 @@ class RecedingHorizonMPC(Controller):
         solver_options: Mapping | None = None,
         fail_at: Iterable[int] = (),
         levenberg: float = 0.0,
+        compiled: bool | None = None,
     ) -> None:
         """``horizon`` stages of ``step`` seconds; ``solver``: ``"rti-osqp"`` (default, fast),
         ``"ipopt"`` (exact), ``"fatrop"`` (exact, structure-exploiting) or
@@ -79,10 +80,12 @@ class RecedingHorizonMPC(Controller):
         top-level keys replacing ours (e.g. ``{"osqp": {...}}``); ``fail_at``: control-step
         indices at which the solve is treated as failed (fault injection for tests);
         ``levenberg``: Levenberg-Marquardt damping of each RTI step (see
-        :class:`~decentral.controllers.mpc.ocp.SolverOptions`; 0: none)."""
+        :class:`~decentral.controllers.mpc.ocp.SolverOptions`; 0: none); ``compiled``: run
+        the RTI phases as generated C (None: compiled unless ``DECENTRAL_MPC_COMPILED=0``;
+        without a C compiler the interpreted path runs, with a one-line warning)."""
         if horizon < 1 or step <= 0:
             raise ValueError(f"horizon {horizon} must be >= 1 and step {step} > 0")
-        options = SolverOptions(solver, iterations, time_limit, solver_options, levenberg)
+        options = SolverOptions(solver, iterations, time_limit, solver_options, levenberg, compiled)
         self.horizon, self.step, self.solver = int(horizon), float(step), solver
         self.weights = weights or Weights()
         self.time_limit = time_limit
@@ -117,7 +120,14 @@ class RecedingHorizonMPC(Controller):
         self.u_last = np.zeros(self.nu)
         self.failures = 0
         self.fallbacks = 0
-        self._status = {"solve_time": 0.0, "solver_failures": 0.0, "fallbacks": 0.0}
+        self._template = None  # the shifted plan and what it was made from (_shifted)
+        self._status = {
+            "solve_time": 0.0,
+            "feedback_time": 0.0,
+            "preparation_time": 0.0,
+            "solver_failures": 0.0,
+            "fallbacks": 0.0,
+        }
         self.ocp.lam_g[:] = 0.0
         self.ocp.lam_w[:] = 0.0
 
@@ -133,6 +143,32 @@ class RecedingHorizonMPC(Controller):
     def _warm_start(self, x0: np.ndarray) -> np.ndarray:
         """The previous plan shifted by one control step (or a standstill guess), with
         ``z0 = (x0, u_last)``."""
+        if self.plan is None:
+            return self._shift(x0)
+        w = self._shifted().copy()
+        w[: self.nx] = x0
+        return w
+
+    def _shifted(self) -> np.ndarray:
+        """The shifted plan with its own state at ``z0`` (what the preparation phase
+        linearises), kept while the plan, the last command and the bounds stay as they were."""
+        ocp = self.ocp
+        key = (self.plan, self.control_dt, self.u_last, ocp.lbw, ocp.ubw)
+        cached = self._template
+        if (
+            cached is not None
+            and cached[0][0] is key[0]
+            and cached[0][1] == key[1]
+            and all(np.array_equal(a, b) for a, b in zip(cached[0][2:], key[2:], strict=True))
+        ):
+            return cached[1]
+        w = self._shift(None)
+        self._template = ((key[0], key[1], *(a.copy() for a in key[2:])), w)
+        return w
+
+    def _shift(self, x0: np.ndarray | None) -> np.ndarray:
+        """The warm start: the plan resampled ``Δt / h`` stages later, its commands in the
+        box; ``x0`` (None: the plan's own) at stage 0, ``u_last`` as the previous command."""
         ocp = self.ocp
         lo, hi = self._command_box()
         if self.plan is None:
@@ -143,13 +179,17 @@ class RecedingHorizonMPC(Controller):
             fraction = self.control_dt / self.step
             u = np.clip(_resample(u, fraction), lo, hi)
             x = _resample(z[:, : self.nx], fraction)
-        x[0] = x0
+        if x0 is not None:
+            x[0] = x0
         previous = np.vstack([self.u_last, u])[:, ocp.rate_index]
         w = ocp.join(u, np.hstack([x, previous]))
         interior = np.clip(w[ocp.nz :], ocp.lbw[ocp.nz :], ocp.ubw[ocp.nz :])
         return np.concatenate([w[: ocp.nz], interior])
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
+        """The feedback phase (observation -> command), then the preparation of the next
+        step (RTI solvers; its time is off the measurement-to-command path)."""
+        measured = time.perf_counter()
         x0, p = self._parameters(obs)
         w0 = self._warm_start(x0)
         started = time.perf_counter()
@@ -170,14 +210,30 @@ class RecedingHorizonMPC(Controller):
         u = self._limit(u)
         self.u_last = u
         self.k += 1
+        commands = self._commands(u)
+        feedback = time.perf_counter() - measured
+        preparation = self._prepare_next()
         self._status = {
-            "solve_time": elapsed,
+            "solve_time": elapsed + preparation,
+            "feedback_time": feedback,
+            "preparation_time": preparation,
             "solver_failures": 0.0 if ok else 1.0,
             "fallbacks": 0.0 if ok else 1.0,
         }
         if iterations >= 0 and not self.solver.startswith("rti-osqp"):
             self._status["iterations"] = float(iterations)
-        return self._commands(u)
+        return commands
+
+    def _prepare_next(self) -> float:
+        """The RTI preparation phase for the next step, on the shifted plan; its time [s]."""
+        if self.plan is None or not self.ocp.is_rti:
+            return 0.0
+        started = time.perf_counter()
+        try:
+            self.ocp.prepare(self._shifted())
+        except Exception:  # the feedback phase prepares again (and fails there if it must)
+            self.ocp.rti.invalidate()
+        return time.perf_counter() - started
 
     def _fall_back(self, w0: np.ndarray) -> np.ndarray:
         """Count a failure; the command of the previous plan shifted to now (``w0`` is exactly
@@ -202,8 +258,11 @@ class RecedingHorizonMPC(Controller):
         return np.clip(u, lo, hi)
 
     def status(self) -> dict[str, float]:
-        """Per step: ``solve_time`` [s], ``solver_failures`` and ``fallbacks`` (0 or 1), and
-        ``iterations`` where the solver reports them (not OSQP)."""
+        """Per step: ``feedback_time`` [s] (observation to command: parameters, warm start,
+        the QP on the prepared linearisation), ``preparation_time`` [s] (the next step's
+        linearisation, RTI solvers; 0 otherwise), ``solve_time`` [s] (the solver's share of
+        both), ``solver_failures`` and ``fallbacks`` (0 or 1), and ``iterations`` where the
+        solver reports them (not OSQP)."""
         return dict(self._status)
 
     def predicted(self) -> tuple[np.ndarray, np.ndarray] | None:

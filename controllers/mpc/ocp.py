@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from decentral.controllers.mpc import solvers
+from decentral.controllers.mpc import compiled, rti, solvers
 
 #: ``dynamics(x, u) -> x+`` over one stage
 Dynamics = Callable[[ca.SX, ca.SX], ca.SX]
@@ -67,13 +67,17 @@ class SolverOptions:
     ``overrides``: casadi plug-in options, top-level keys replacing the presets;
     ``levenberg``: a Levenberg-Marquardt term ``levenberg * I`` added to each Gauss-Newton
     QP's Hessian (RTI solvers; 0: none) -- a trust region on the step, for problems whose
-    Jacobian turns singular (a stretched arm reaching for a target out of reach)."""
+    Jacobian turns singular (a stretched arm reaching for a target out of reach);
+    ``compiled``: run the RTI phases as generated C (:mod:`.rti`, :mod:`.compiled`); None
+    (default): :func:`solvers.compiled_default`, compiled where a C compiler is found; either
+    way the interpreted path takes over, with a one-line warning, when compiling fails."""
 
     name: str = solvers.DEFAULT_SOLVER
     iterations: int = 1
     time_limit: float | None = None
     overrides: Mapping | None = None
     levenberg: float = 0.0
+    compiled: bool | None = None
 
     def __post_init__(self) -> None:
         solvers.check_solver(self.name)
@@ -154,6 +158,30 @@ class MultipleShootingOCP:
         self.qp = ca.conic(
             "mpc_qp", plugin, {"h": hess.sparsity(), "a": jac_g.sparsity()}, plugin_options
         )
+        functions = rti.RTIFunctions(self.w, p, self.nz, r, gv, self.qp, self.levenberg)
+        self.rti: rti.InterpretedRTI = rti.InterpretedRTI(functions)
+        want = solvers.compiled_default() if options.compiled is None else options.compiled
+        if want:
+            try:
+                self.rti = rti.CompiledRTI(functions, f"mpc_{plugin}")
+            except compiled.CompileError as error:
+                compiled.notice(f"compiled MPC unavailable ({error}); using the interpreted path")
+
+    @property
+    def is_rti(self) -> bool:
+        """Whether this is a real-time-iteration solver (it has a preparation phase)."""
+        return solvers.is_rti(self.solver)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the RTI phases run as generated C."""
+        return bool(getattr(self, "rti", None) and self.rti.compiled)
+
+    def prepare(self, w: np.ndarray) -> None:
+        """The preparation phase on ``w`` (the warm start of the next step; its ``z0`` does
+        not matter): linearise what the measurement does not touch (RTI solvers)."""
+        if solvers.is_rti(self.solver):
+            self.rti.prepare(np.asarray(w, dtype=float))
 
     def _build_nlp(self, r: ca.SX, gv: ca.SX, p: ca.SX, options: SolverOptions) -> None:
         nlp = {"x": self.w, "p": p, "f": ca.sumsqr(r), "g": gv}
@@ -209,34 +237,22 @@ class MultipleShootingOCP:
     def _solve_rti(
         self, w0: np.ndarray, p: np.ndarray, lbw: np.ndarray, ubw: np.ndarray
     ) -> tuple[np.ndarray, bool, int]:
-        """``iterations`` Gauss-Newton steps ``w <- clip(w + dw)``, each ``dw`` a QP."""
+        """``iterations`` Gauss-Newton steps ``w <- clip(w + dw)``, each ``dw`` a QP: the
+        feedback phase on the prepared linearisation (prepared now if it was made on another
+        ``w``, and for every further iteration)."""
         w = w0.copy()
         total = 0
+        p = np.asarray(p, dtype=float)
         for _ in range(self.iterations):
-            hess, grad, jac_g, gv = self.qp_data(w, p)
-            if self.levenberg > 0:
-                hess = hess + self.levenberg * ca.DM.eye(self.nw)
-            gv = np.asarray(gv).ravel()
-            sol = self.qp(
-                h=hess,
-                g=grad,
-                a=jac_g,
-                lba=self.lbg - gv,
-                uba=self.ubg - gv,
-                lbx=lbw - w,
-                ubx=ubw - w,
-                x0=np.zeros(self.nw),
-                lam_x0=self.lam_w,
-                lam_a0=self.lam_g,
-            )
-            stats = self.qp.stats()
-            total += max(int(stats.get("iter_count", -1)), 0)
-            step = np.asarray(sol["x"]).ravel()
-            if not stats.get("success", False) or not np.all(np.isfinite(step)):
+            if not self.rti.prepared_for(w):
+                self.rti.prepare(w)
+            step = self.rti.feedback(w, p, lbw, ubw, self.lbg, self.ubg, self.lam_w, self.lam_g)
+            self.rti.invalidate()
+            total += step.iterations
+            if step.dw is None or not np.all(np.isfinite(step.dw)):
                 return w0, False, total
-            w = np.clip(w + step, lbw, ubw)
-            self.lam_w = np.asarray(sol["lam_x"]).ravel()
-            self.lam_g = np.asarray(sol["lam_a"]).ravel()
+            w = np.clip(w + step.dw, lbw, ubw)
+            self.lam_w, self.lam_g = step.lam_x, step.lam_a
         return w, True, total
 
     def _solve_nlp(

@@ -16,6 +16,7 @@ Options passed by the user (``solver_options``) replace the preset's top-level k
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -113,3 +114,9 @@ def nlp_options(
         options["fatrop"] = {"print_level": 0, "tol": 1e-8, "mu_init": 1e-5}
     options.update(overrides or {})
     return options
+
+
+def compiled_default() -> bool:
+    """Whether an MPC built without ``compiled=`` runs its RTI phases as generated C: yes,
+    unless ``DECENTRAL_MPC_COMPILED=0`` (a missing compiler falls back with a notice)."""
+    return os.environ.get("DECENTRAL_MPC_COMPILED", "1").strip().lower() not in ("0", "false", "no")

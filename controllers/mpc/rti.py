@@ -1,0 +1,275 @@
+"""The real-time iteration split into its preparation and feedback phases (``docs/mpc.md``).
+
+One Gauss-Newton step at ``w`` solves the convex QP
+
+    min_dw  1/2 dw' H dw + g' dw   s.t.  lbg - c <= A dw <= ubg - c,  lbw - w <= dw <= ubw - w
+
+with ``H = 2 J'J + 1e-8 I (+ levenberg I)``, ``g = 2 J' r``, ``A = dc/dw`` at ``(w, p)``.
+Every nonzero of ``(H, g, A, c)`` either depends on the measurement -- the first stage state
+``z_0 = (x_0, u_prev)`` or the parameters ``p`` -- or not (found symbolically,
+``casadi.which_depends``):
+
+* **preparation** (before the measurement, on the shifted plan): the nonzeros that depend
+  on neither -- the linearisation of stages 1..N, the bulk of the work;
+* **feedback** (after it): the nonzeros that do (stage 0, and whatever ``p`` enters), the QP
+  assembled and solved; the caller applies the first command of ``w + dw``.
+
+Both phases evaluate the very expressions of the unsplit step, so the split computes the same
+numbers (bit for bit) as linearising everything after the measurement; a preparation made on
+a different ``w`` (the warm start changed meanwhile) is redone inside the feedback phase.
+
+:class:`InterpretedRTI` runs the casadi Functions in casadi's virtual machine and the QP
+plug-in from Python; :class:`CompiledRTI` runs C code generated from the same Functions (the
+QP solver included, where the plug-in generates code: OSQP, qrqp), one C call per phase.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from decentral.controllers.mpc import compiled
+
+
+@dataclass(frozen=True)
+class Split:
+    """Index sets of the QP data's nonzeros: ``fixed`` (preparation) and ``measured``
+    (feedback), per block ``h`` (H's nonzeros), ``g``, ``a`` (A's nonzeros), ``c``."""
+
+    fixed: dict[str, np.ndarray]
+    measured: dict[str, np.ndarray]
+    sizes: dict[str, int]
+
+
+BLOCKS = ("h", "g", "a", "c")
+
+
+def _nonzeros(x: ca.SX) -> ca.SX:
+    return ca.vertcat(*x.nonzeros()) if x.nnz() else ca.SX(0, 1)
+
+
+class RTIFunctions:
+    """The two phases as casadi Functions, and the QP solver, for one OCP.
+
+    From the residuals ``r(w, p)`` and constraints ``c(w)``: ``J = dr/dw``,
+    ``H = 2 J'J + 1e-8 I``, ``g = 2 J'r``, ``A = dc/dw`` (the formulas of the unsplit step).
+    The feedback phase gets the prepared nonzeros of ``J`` as inputs rather than recomputing
+    them (``H`` and ``g`` are then the same products of the same numbers)."""
+
+    def __init__(
+        self,
+        w: ca.SX,
+        p: ca.SX,
+        nz: int,
+        residuals: ca.SX,
+        constraints: ca.SX,
+        qp: ca.Function,
+        levenberg: float,
+    ) -> None:
+        nw = w.numel()
+        jac_r = ca.jacobian(residuals, w)
+        hess = 2 * ca.mtimes(jac_r.T, jac_r) + 1e-8 * ca.SX.eye(nw)
+        grad = 2 * ca.mtimes(jac_r.T, residuals)
+        jac_g = ca.jacobian(constraints, w)
+        self.data = (hess, grad, jac_g, constraints)
+        self.nw, self.ng, self.nz = nw, constraints.numel(), nz
+        self.h_sparsity, self.a_sparsity = hess.sparsity(), jac_g.sparsity()
+        self.levenberg = float(levenberg)
+        self.qp = qp
+        measured_vars = ca.vertcat(w[:nz], p)
+
+        def split(v: ca.SX) -> tuple[np.ndarray, np.ndarray]:
+            mask = np.array(ca.which_depends(v, measured_vars, 1, True), dtype=bool)
+            return np.flatnonzero(~mask), np.flatnonzero(mask)
+
+        # the Jacobian's prepared nonzeros become inputs of the feedback phase
+        j_nz = _nonzeros(jac_r)
+        j_fixed, j_measured = split(j_nz)
+        j_in = ca.SX.sym("J", len(j_fixed))
+        j_mixed = ca.SX.zeros(j_nz.numel())
+        j_mixed[j_fixed.tolist()] = j_in
+        j_mixed[j_measured.tolist()] = j_nz[j_measured.tolist()]
+        jac_fb = ca.SX(jac_r.sparsity(), j_mixed)
+        hess_fb = 2 * ca.mtimes(jac_fb.T, jac_fb) + 1e-8 * ca.SX.eye(nw)
+        grad_fb = 2 * ca.mtimes(jac_fb.T, residuals)
+
+        dense_c = ca.densify(constraints)
+        vectors = dict(
+            zip(BLOCKS, [_nonzeros(hess), ca.densify(grad), _nonzeros(jac_g), dense_c], strict=True)
+        )
+        feedback_vectors = dict(
+            zip(
+                BLOCKS,
+                [_nonzeros(hess_fb), ca.densify(grad_fb), _nonzeros(jac_g), dense_c],
+                strict=True,
+            )
+        )
+        fixed, measured = {}, {}
+        for key, v in vectors.items():
+            fixed[key], measured[key] = split(v)
+        self.split = Split(fixed, measured, {k: v.numel() for k, v in vectors.items()})
+        self.n_jac = len(j_fixed)
+        prepared = [vectors[k][fixed[k].tolist()] for k in BLOCKS]
+        self.prepare = ca.Function(
+            "mpc_prepare", [w], [ca.vertcat(j_nz[j_fixed.tolist()], *prepared)], ["w"],
+            ["fixed"],
+        )  # fmt: skip
+        self.measure = ca.Function(
+            "mpc_measure", [w, p, j_in],
+            [ca.vertcat(*(feedback_vectors[k][measured[k].tolist()] for k in BLOCKS))],
+            ["w", "p", "J"], ["measured"],
+        )  # fmt: skip
+        self.n_fixed = self.n_jac + int(sum(len(fixed[k]) for k in BLOCKS))
+        self.n_measured = int(sum(len(measured[k]) for k in BLOCKS))
+
+    def assemble(self, fixed: np.ndarray, measured: np.ndarray) -> dict[str, np.ndarray]:
+        """The nonzero vectors of ``(H, g, A, c)`` from the two phases' outputs."""
+        out, i, j = {}, self.n_jac, 0
+        for key in BLOCKS:
+            v = np.empty(self.split.sizes[key])
+            nf, nm = len(self.split.fixed[key]), len(self.split.measured[key])
+            v[self.split.fixed[key]] = fixed[i : i + nf]
+            v[self.split.measured[key]] = measured[j : j + nm]
+            out[key] = v
+            i, j = i + nf, j + nm
+        return out
+
+    def feedback_function(self) -> ca.Function:
+        """The feedback phase as one MX Function (measured nonzeros, assembly, QP) for code
+        generation: ``(w, p, fixed, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> (dw, lam_x, lam_a)``."""
+        nw, ng = self.nw, self.ng
+        w, p = ca.MX.sym("w", nw), ca.MX.sym("p", self.measure.size1_in(1))
+        fixed = ca.MX.sym("fixed", self.n_fixed)
+        lbw, ubw = ca.MX.sym("lbw", nw), ca.MX.sym("ubw", nw)
+        lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
+        lam_x0, lam_a0 = ca.MX.sym("lam_x0", nw), ca.MX.sym("lam_a0", ng)
+        measured = self.measure(w, p, fixed[: self.n_jac])
+        parts, i, j = {}, self.n_jac, 0
+        for key in BLOCKS:
+            v = ca.MX.zeros(self.split.sizes[key])
+            nf, nm = len(self.split.fixed[key]), len(self.split.measured[key])
+            if nf:
+                v[self.split.fixed[key].tolist()] = fixed[i : i + nf]
+            if nm:
+                v[self.split.measured[key].tolist()] = measured[j : j + nm]
+            parts[key] = v
+            i, j = i + nf, j + nm
+        hess = ca.sparsity_cast(parts["h"], self.h_sparsity)
+        if self.levenberg > 0:
+            hess = hess + self.levenberg * ca.MX.eye(nw)
+        sol = self.qp(
+            h=hess,
+            g=parts["g"],
+            a=ca.sparsity_cast(parts["a"], self.a_sparsity),
+            lba=lbg - parts["c"],
+            uba=ubg - parts["c"],
+            lbx=lbw - w,
+            ubx=ubw - w,
+            x0=ca.MX.zeros(nw),
+            lam_x0=lam_x0,
+            lam_a0=lam_a0,
+        )
+        inputs = [w, p, fixed, lbw, ubw, lbg, ubg, lam_x0, lam_a0]
+        names = ["w", "p", "fixed", "lbw", "ubw", "lbg", "ubg", "lam_x0", "lam_a0"]
+        return ca.Function(
+            "mpc_feedback", inputs, [sol["x"], sol["lam_x"], sol["lam_a"]], names,
+            ["dw", "lam_x", "lam_a"],
+        )  # fmt: skip
+
+
+@dataclass
+class Step:
+    """One feedback phase's result: the QP step and its multipliers (None: failed)."""
+
+    dw: np.ndarray | None
+    lam_x: np.ndarray | None
+    lam_a: np.ndarray | None
+    iterations: int
+
+
+class InterpretedRTI:
+    """The phases in casadi's virtual machine, the QP plug-in called from Python."""
+
+    compiled = False
+
+    def __init__(self, functions: RTIFunctions) -> None:
+        self.f = functions
+        self._w: np.ndarray | None = None  # the w[nz:] the preparation was made on
+        self._fixed = np.zeros(functions.n_fixed)
+
+    def prepare(self, w: np.ndarray) -> None:
+        """Linearise the stages the measurement does not touch, at ``w``."""
+        self._fixed = np.asarray(self.f.prepare(w)).ravel()
+        self._w = w[self.f.nz :].copy()
+
+    def prepared_for(self, w: np.ndarray) -> bool:
+        return self._w is not None and np.array_equal(self._w, w[self.f.nz :])
+
+    def invalidate(self) -> None:
+        self._w = None
+
+    def feedback(self, w, p, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> Step:
+        """The QP at ``(w, p)`` from the prepared data, solved."""
+        f = self.f
+        measured = np.asarray(f.measure(w, p, self._fixed[: f.n_jac])).ravel()
+        data = f.assemble(self._fixed, measured)
+        hess = ca.DM(f.h_sparsity, data["h"])
+        if f.levenberg > 0:
+            hess = hess + f.levenberg * ca.DM.eye(f.nw)
+        gv = data["c"]
+        sol = f.qp(
+            h=hess,
+            g=data["g"],
+            a=ca.DM(f.a_sparsity, data["a"]),
+            lba=lbg - gv,
+            uba=ubg - gv,
+            lbx=lbw - w,
+            ubx=ubw - w,
+            x0=np.zeros(f.nw),
+            lam_x0=lam_x0,
+            lam_a0=lam_a0,
+        )
+        stats = f.qp.stats()
+        iterations = max(int(stats.get("iter_count", -1)), 0)
+        if not stats.get("success", False):
+            return Step(None, None, None, iterations)
+        return Step(
+            np.asarray(sol["x"]).ravel(),
+            np.asarray(sol["lam_x"]).ravel(),
+            np.asarray(sol["lam_a"]).ravel(),
+            iterations,
+        )
+
+
+class CompiledRTI(InterpretedRTI):
+    """The phases as generated C (:mod:`.compiled`): one C call each, the QP solver inside."""
+
+    compiled = True
+
+    def __init__(self, functions: RTIFunctions, name: str) -> None:
+        super().__init__(functions)
+        (self._prepare, self._feedback), self.compiled_now = compiled.load(
+            [functions.prepare, functions.feedback_function()], name
+        )
+        nw, ng = functions.nw, functions.ng
+        self._dw, self._lam_x, self._lam_a = np.zeros(nw), np.zeros(nw), np.zeros(ng)
+
+    def prepare(self, w: np.ndarray) -> None:
+        w = np.ascontiguousarray(w, dtype=float)
+        fixed = np.empty(self.f.n_fixed)
+        if self._prepare([w], [fixed]):
+            raise RuntimeError("compiled MPC preparation failed")
+        self._fixed = fixed
+        self._w = w[self.f.nz :].copy()
+
+    def feedback(self, w, p, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> Step:
+        args = [np.ascontiguousarray(a, dtype=float) for a in (w, p)]
+        args += [self._fixed]
+        args += [np.ascontiguousarray(a, dtype=float) for a in (lbw, ubw, lbg, ubg)]
+        args += [np.ascontiguousarray(a, dtype=float) for a in (lam_x0, lam_a0)]
+        flag = self._feedback(args, [self._dw, self._lam_x, self._lam_a])
+        if flag:
+            return Step(None, None, None, 0)
+        return Step(self._dw.copy(), self._lam_x.copy(), self._lam_a.copy(), 0)
