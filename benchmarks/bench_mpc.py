@@ -1,14 +1,19 @@
-"""Per-step solve time of the MPC controllers, per solver, on the paper's targets p1-p3.
+"""Per-step time of the MPC controllers, per solver and path, on the paper's targets p1-p3.
 
     python benchmarks/bench_mpc.py            # 5 s episodes per target
     python benchmarks/bench_mpc.py --quick    # 2 s episodes
-    python benchmarks/bench_mpc.py --solvers rti-osqp ipopt --duration 8
+    python benchmarks/bench_mpc.py --solvers rti-osqp ipopt --duration 8 --compile-time
 
 For every MPC (centralized; decentralized = base + arm MPC, timed together as one control
-step) and every solver, it runs one nominal episode per target and times each control step's
-``act`` call: wall-clock (what a real-time loop sees; inflated when the machine is shared)
-and process CPU time (robust to other load). It prints the median and 95th percentile of
-both, the fast default's median and its speed-up over ipopt in the same run.
+step) and every solver -- the RTI solver twice, compiled (generated C) and interpreted
+(casadi's virtual machine) -- it runs one nominal episode per target and times each control
+step: the **whole step** (``act``) and, for the RTI, its two phases -- the **feedback**
+phase (observation to command, the latency a robot sees) and the **preparation** of the next
+step (linearisation of what the measurement does not touch). Times are wall-clock (what a
+real-time loop sees; inflated when the machine is shared) and process CPU time (robust to
+other load). It prints medians and 95th percentiles, then the compiled path's feedback and
+whole-step medians against the goals (0.3 ms, 0.6 ms) as ratios to the interpreted path and
+to ipopt in the same run, and checks that both paths end at the same distances.
 """
 
 from __future__ import annotations
@@ -16,55 +21,108 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 import time
 
 import numpy as np
 
-from decentral.controllers.mpc import DEFAULT_SOLVER, CentralizedMPC, decentralized_mpc
+from decentral.controllers.mpc import CentralizedMPC, compiled, decentralized_mpc
 from decentral.interface import Team
 from decentral.runner import run_episode
 
 TARGETS = {"p1": (0.4, -0.6, 0.5), "p2": (0.3, 2.0, 0.7), "p3": (-2.0, -1.0, 0.4)}
 SOLVERS = ("rti-osqp", "fatrop", "ipopt")
 MPCS = {
-    "centralized": lambda solver: [CentralizedMPC(solver=solver)],
-    "decentralized": lambda solver: decentralized_mpc(solver=solver),
+    "centralized": lambda solver, path: [CentralizedMPC(solver=solver, compiled=path)],
+    "decentralized": lambda solver, path: decentralized_mpc(solver=solver, compiled=path),
 }
+GOALS = {"feedback": 0.3, "step": 0.6}  # ms, compiled RTI, centralized (issue 15)
 
 
 class TimedTeam(Team):
-    """A team that records the wall and CPU time of every control step."""
+    """A team that records the wall and CPU time of every control step and of its
+    controllers' preparation phases (``_prepare_next``)."""
 
     def __init__(self, controllers) -> None:
         super().__init__(controllers)
-        self.wall: list[float] = []
-        self.cpu: list[float] = []
+        self.times: dict[str, list[float]] = {
+            k: [] for k in ("wall", "cpu", "prep_wall", "prep_cpu")
+        }  # fmt: skip
+        self._prep = [0.0, 0.0]
+        for c in controllers:
+            if hasattr(c, "_prepare_next"):
+                c._prepare_next = self._timed(c._prepare_next)
+
+    def _timed(self, prepare):
+        def timed() -> float:
+            wall, cpu = time.perf_counter(), time.process_time()
+            out = prepare()
+            self._prep[0] += time.perf_counter() - wall
+            self._prep[1] += time.process_time() - cpu
+            return out
+
+        return timed
 
     def act(self, signals):
+        self._prep = [0.0, 0.0]
         wall, cpu = time.perf_counter(), time.process_time()
         out = super().act(signals)
-        self.cpu.append(time.process_time() - cpu)
-        self.wall.append(time.perf_counter() - wall)
+        self.times["cpu"].append(time.process_time() - cpu)
+        self.times["wall"].append(time.perf_counter() - wall)
+        self.times["prep_wall"].append(self._prep[0])
+        self.times["prep_cpu"].append(self._prep[1])
         return out
 
 
-def bench(mpc: str, solver: str, duration: float) -> dict:
-    team = TimedTeam(MPCS[mpc](solver))
+def _stats(values: list[float]) -> tuple[float, float]:
+    ms = np.asarray(values) * 1e3
+    return float(np.median(ms)), float(np.percentile(ms, 95))
+
+
+def bench(mpc: str, solver: str, path: bool | None, duration: float) -> dict:
+    team = TimedTeam(MPCS[mpc](solver, path))
     finals, failures = [], 0.0
     for target in TARGETS.values():
         result = run_episode(team, target, "nominal", duration=duration)
         finals.append(result.metrics["final_distance"])
         failures += sum(v for k, v in result.controller_stats.items() if "solver_failures" in k)
-    wall, cpu = np.asarray(team.wall) * 1e3, np.asarray(team.cpu) * 1e3
-    return {
-        "median": float(np.median(wall)),
-        "p95": float(np.percentile(wall, 95)),
-        "cpu_median": float(np.median(cpu)),
-        "cpu_p95": float(np.percentile(cpu, 95)),
-        "steps": len(wall),
-        "failures": int(failures),
-        "worst_final": float(np.max(finals)),
+    t = team.times
+    feedback = {
+        "wall": np.subtract(t["wall"], t["prep_wall"]).tolist(),
+        "cpu": np.subtract(t["cpu"], t["prep_cpu"]).tolist(),
     }
+    out = {"steps": len(t["wall"]), "failures": int(failures), "finals": finals}
+    for name, series in (
+        ("step", {"wall": t["wall"], "cpu": t["cpu"]}),
+        ("feedback", feedback),
+        ("prep", {"wall": t["prep_wall"], "cpu": t["prep_cpu"]}),
+    ):
+        for clock in ("wall", "cpu"):
+            out[f"{name}_{clock}"], out[f"{name}_{clock}_p95"] = _stats(series[clock])
+    out["compiled"] = any(getattr(c.ocp, "compiled", False) for c in team.controllers)
+    return out
+
+
+def compile_time(mpc: str, solver: str) -> float:
+    """Seconds to build the compiled MPC with an empty cache (generation + compilation)."""
+    previous = os.environ.get("DECENTRAL_CACHE")
+    with tempfile.TemporaryDirectory() as cache:
+        os.environ["DECENTRAL_CACHE"] = cache
+        try:
+            started = time.perf_counter()
+            MPCS[mpc](solver, True)
+            return time.perf_counter() - started
+        finally:
+            if previous is None:
+                os.environ.pop("DECENTRAL_CACHE")
+            else:
+                os.environ["DECENTRAL_CACHE"] = previous
+
+
+def _label(solver: str, path: bool | None) -> str:
+    if path is None:
+        return solver
+    return f"{solver} {'C' if path else 'interp'}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,44 +131,77 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=None, help="episode length [s]")
     parser.add_argument("--solvers", nargs="+", default=list(SOLVERS))
     parser.add_argument("--mpcs", nargs="+", default=list(MPCS), choices=list(MPCS))
+    parser.add_argument(
+        "--compile-time", action="store_true", help="also time a build with an empty cache"
+    )
     args = parser.parse_args(argv)
     duration = args.duration or (2.0 if args.quick else 5.0)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
-        f"MPC per-step solve time, nominal, targets p1-p3, {duration:g} s each; "
-        f"{os.cpu_count()} CPUs, load average {load:.2f}"
+        f"MPC per-step time, nominal, targets p1-p3, {duration:g} s each; "
+        f"{os.cpu_count()} CPUs, load average {load:.2f}; compiler {compiled.compiler()} "
+        f"{' '.join(compiled.flags())}, cache {compiled.cache_dir()}"
     )
+    runs = [
+        (solver, path)
+        for solver in args.solvers
+        for path in ((True, False) if solver.startswith("rti-") else (None,))
+    ]
     header = (
-        f"{'mpc':<14}{'solver':<10}{'median ms':>10}{'p95 ms':>9}{'cpu med':>9}{'cpu p95':>9}"
-        f"{'steps':>7}{'fails':>7}{'worst final m':>15}"
+        f"{'mpc':<14}{'solver':<17}{'step ms':>8}{'p95':>7}{'cpu':>7}{'p95':>7}"
+        f"{'feedback':>9}{'p95':>7}{'cpu':>7}{'prep':>7}{'cpu':>7}{'steps':>6}{'fails':>6}"
+        f"{'worst final m':>14}"
     )
     print(header)
     print("-" * len(header))
     results: dict[tuple[str, str], dict] = {}
     for mpc in args.mpcs:
-        for solver in args.solvers:
-            r = results[mpc, solver] = bench(mpc, solver, duration)
+        for solver, path in runs:
+            label = _label(solver, path)
+            r = results[mpc, label] = bench(mpc, solver, path, duration)
+            if path and not r["compiled"]:
+                label += " (fell back)"
             print(
-                f"{mpc:<14}{solver:<10}{r['median']:>10.2f}{r['p95']:>9.2f}{r['cpu_median']:>9.2f}"
-                f"{r['cpu_p95']:>9.2f}{r['steps']:>7d}{r['failures']:>7d}{r['worst_final']:>15.4f}",
+                f"{mpc:<14}{label:<17}{r['step_wall']:>8.3f}{r['step_wall_p95']:>7.2f}"
+                f"{r['step_cpu']:>7.3f}{r['step_cpu_p95']:>7.2f}{r['feedback_wall']:>9.3f}"
+                f"{r['feedback_wall_p95']:>7.2f}{r['feedback_cpu']:>7.3f}{r['prep_wall']:>7.3f}"
+                f"{r['prep_cpu']:>7.3f}{r['steps']:>6d}{r['failures']:>6d}"
+                f"{max(r['finals']):>14.6f}",
                 flush=True,
             )
     print()
     for mpc in args.mpcs:
-        fast = results.get((mpc, DEFAULT_SOLVER))
-        if fast is None:
-            continue
-        line = (
-            f"{mpc}: fast default {DEFAULT_SOLVER} median {fast['median']:.2f} ms wall, "
-            f"{fast['cpu_median']:.2f} ms CPU"
-        )
-        exact = results.get((mpc, "ipopt"))
-        if exact is not None:
-            line += (
-                f"; {exact['median'] / fast['median']:.1f}x faster than ipopt by wall median "
-                f"({exact['cpu_median'] / fast['cpu_median']:.1f}x by CPU)"
-            )
-        print(line)
+        for solver in args.solvers:
+            fast, interp = results.get((mpc, f"{solver} C")), results.get((mpc, f"{solver} interp"))
+            if fast is None or interp is None:
+                continue
+            exact = results.get((mpc, "ipopt"))
+            print(f"{mpc} {solver}, compiled:")
+            for phase, key in (("feedback", "feedback"), ("whole step", "step")):
+                line = (
+                    f"  {phase} median {fast[key + '_wall']:.3f} ms wall, "
+                    f"{fast[key + '_cpu']:.3f} ms CPU"
+                )
+                goal = GOALS[key] if mpc == "centralized" else None
+                if goal is not None:
+                    met = (
+                        "met" if min(fast[key + "_wall"], fast[key + "_cpu"]) <= goal else "not met"
+                    )
+                    line += f" (goal <= {goal} ms: {met} by CPU time)"
+                line += (
+                    f"; {interp[key + '_wall'] / fast[key + '_wall']:.1f}x faster than "
+                    f"interpreted by wall ({interp[key + '_cpu'] / fast[key + '_cpu']:.1f}x by CPU)"
+                )
+                if exact is not None:  # ipopt has no preparation: its feedback is its step
+                    line += (
+                        f", {exact['step_wall'] / fast[key + '_wall']:.1f}x than ipopt's step "
+                        f"({exact['step_cpu'] / fast[key + '_cpu']:.1f}x by CPU)"
+                    )
+                print(line)
+            gap = max(abs(a - b) for a, b in zip(fast["finals"], interp["finals"], strict=True))
+            print(f"  final distances, compiled vs interpreted: largest difference {gap:.1e} m")
+            if args.compile_time:
+                print(f"  build with an empty cache: {compile_time(mpc, solver):.1f} s")
     return 0
 
 

@@ -33,9 +33,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-#: optimisation flags; ``CASADI_MAX_NUM_THREADS`` lets several controllers of one shape in a
+#: optimisation flags (-O1: compiles 3x faster than -O3 and runs as fast, the QP solver
+#: being precompiled); ``CASADI_MAX_NUM_THREADS`` lets several controllers of one shape in a
 #: process each check out their own solver memory
-DEFAULT_FLAGS = ("-O2",)
+DEFAULT_FLAGS = ("-O1",)
 _BASE_FLAGS = ("-fPIC", "-shared", "-Wl,-Bsymbolic", "-DCASADI_MAX_NUM_THREADS=64")
 _CASADI_DIR = Path(ca.__file__).parent
 _issued: set[str] = set()

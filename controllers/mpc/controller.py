@@ -46,10 +46,18 @@ from decentral.world import DEFAULT_CONTROL_DT
 
 
 def _resample(values: np.ndarray, fraction: float) -> np.ndarray:
-    """Rows of a stage trajectory read ``fraction`` stages later (linear, last row held)."""
-    grid = np.arange(len(values), dtype=float)
+    """Rows of a stage trajectory read ``fraction`` stages later (linear, last row held):
+    ``np.interp`` per column, vectorised (the same operations, the same numbers)."""
+    n = len(values)
+    if n < 2:
+        return values.copy()
+    grid = np.arange(n, dtype=float)
     where = np.minimum(grid + fraction, grid[-1])
-    return np.column_stack([np.interp(where, grid, values[:, i]) for i in range(values.shape[1])])
+    j = np.minimum(np.floor(where).astype(int), n - 2)
+    slope = (values[j + 1] - values[j]) / (grid[j + 1] - grid[j])[:, None]
+    out = slope * (where - grid[j])[:, None] + values[j]
+    out[where == grid[-1]] = values[-1]
+    return out
 
 
 class RecedingHorizonMPC(Controller):
@@ -295,7 +303,9 @@ class CentralizedMPC(RecedingHorizonMPC):
         goal = problems.reachable_goal(
             o["target"], o["base_pose"], self._base_moves, self.reach_margin
         )
-        return problems.whole_body_parameters(o["base_pose"], o["arm_q"], o["ee_pos"], goal)
+        return problems.whole_body_parameters(
+            o["base_pose"], o["arm_q"], o["ee_pos"], goal, self.ocp.compiled
+        )
 
     def _commands(self, u):
         return {"base": u[:2].copy(), "arm": u[2:].copy()}
@@ -356,7 +366,9 @@ class HeightArmMPC(RecedingHorizonMPC):
 
     def _parameters(self, obs):
         o = obs["arm"]
-        return problems.arm_height_parameters(o["arm_q"], o["ee_pos"], o["target"])
+        return problems.arm_height_parameters(
+            o["arm_q"], o["ee_pos"], o["target"], self.ocp.compiled
+        )
 
     def _commands(self, u):
         return {"arm": u.copy()}
@@ -403,7 +415,12 @@ class ArmMPC(HeightArmMPC):
         self.observer.update(o["arm_q"], o["ee_pos"])
         self.reaching = int(self.observer.base_still)
         return problems.arm_reach_parameters(
-            o["arm_q"], o["ee_pos"], o["target"], self.observer.yaw, bool(self.reaching)
+            o["arm_q"],
+            o["ee_pos"],
+            o["target"],
+            self.observer.yaw,
+            bool(self.reaching),
+            use_c=self.ocp.compiled,
         )
 
     def status(self) -> dict[str, float]:

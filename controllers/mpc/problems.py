@@ -38,11 +38,13 @@ Each ``*_parameters`` function computes ``(x0, p)`` of its problem from the obse
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
+from decentral.controllers.mpc import compiled
 from decentral.controllers.mpc.ocp import OCPProblem
 from decentral.robot import LIMITS, spec
 from decentral.robot.chain import casadi_ee_function
@@ -78,6 +80,28 @@ def reachable_goal(
     offset = target - shoulder
     distance = float(np.linalg.norm(offset))
     return target if distance <= radius else shoulder + offset * radius / distance
+
+
+@functools.cache
+def _compiled_ee() -> compiled.CompiledFunction | None:
+    try:
+        return compiled.load([casadi_ee_function()], "mpc_ee")[0][0]
+    except compiled.CompileError:
+        return None  # the OCP's own build says so once
+
+
+def ee_position(base_pose: np.ndarray, arm_q: np.ndarray, use_c: bool = False) -> np.ndarray:
+    """The hand ``ee(base_pose, arm_q)`` of the casadi chain; ``use_c``: as generated C
+    (the same numbers, without casadi's ~0.1 ms Python call)."""
+    base = np.ascontiguousarray(base_pose, dtype=float)
+    arm = np.ascontiguousarray(arm_q, dtype=float)
+    f = _compiled_ee() if use_c else None
+    if f is None:
+        return np.asarray(casadi_ee_function()(base, arm)).ravel()
+    out = np.empty(3)
+    if f([base, arm], [out]):
+        raise RuntimeError("compiled end-effector function failed")
+    return out
 
 
 @dataclass(frozen=True)
@@ -157,11 +181,16 @@ def whole_body_problem(weights: Weights, horizon: int, step: float) -> OCPProble
 
 
 def whole_body_parameters(
-    base_pose: np.ndarray, arm_q: np.ndarray, ee_pos: np.ndarray, target: np.ndarray
+    base_pose: np.ndarray,
+    arm_q: np.ndarray,
+    ee_pos: np.ndarray,
+    target: np.ndarray,
+    use_c: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``x0 = (base_pose, arm_q)``, ``p = (target, ee_pos - ee(x0))``."""
+    """``x0 = (base_pose, arm_q)``, ``p = (target, ee_pos - ee(x0))`` (``use_c``:
+    :func:`ee_position` as C)."""
     x0 = np.concatenate([base_pose, arm_q])
-    bias = ee_pos - np.asarray(casadi_ee_function()(x0[:3], x0[3:])).ravel()
+    bias = ee_pos - ee_position(x0[:3], x0[3:], use_c)
     return x0, np.concatenate([target, bias])
 
 
@@ -257,11 +286,11 @@ def arm_height_problem(weights: Weights, horizon: int, step: float) -> OCPProble
 
 
 def arm_height_parameters(
-    arm_q: np.ndarray, ee_pos: np.ndarray, target: np.ndarray
+    arm_q: np.ndarray, ee_pos: np.ndarray, target: np.ndarray, use_c: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """``x0 = q``, ``p = (z*, ee_pos_z - z(q), reach(q))``, the reach in the arm's frame."""
     q = np.asarray(arm_q, dtype=float)
-    local = np.asarray(casadi_ee_function()(np.zeros(3), q)).ravel()
+    local = ee_position(np.zeros(3), q, use_c)
     bias = ee_pos[2] - local[2]  # the base is planar: world z = arm-frame z
     return q.copy(), np.array([target[2], bias, local[0], local[1]])
 
@@ -321,13 +350,14 @@ def arm_reach_parameters(
     reach: bool,
     hold: np.ndarray | None = None,
     margin: float = 0.002,
+    use_c: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """``x0 = q``; the goal in the arm's frame is the hand there plus the observed error
     turned by the estimated base ``yaw``: ``r(q) + R(-yaw) (target - ee_pos)`` (its height
     is the height problem's ``z* - b_z``), when reaching moved onto the arm's reachable ball
     (:func:`reachable_goal`, ``margin``); ``hold`` defaults to the hand's reach now."""
     q = np.asarray(arm_q, dtype=float)
-    local = np.asarray(casadi_ee_function()(np.zeros(3), q)).ravel()
+    local = ee_position(np.zeros(3), q, use_c)
     error = np.asarray(target, dtype=float) - np.asarray(ee_pos, dtype=float)
     c, s = np.cos(yaw), np.sin(yaw)
     goal = local + np.array([c * error[0] + s * error[1], -s * error[0] + c * error[1], error[2]])
