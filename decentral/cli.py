@@ -79,14 +79,15 @@ def list_() -> None:
     """Show registered controllers, conditions, observation sets and scenarios."""
     from decentral.conditions import CONDITIONS
     from decentral.observability import OBSERVATION_SETS
-    from decentral.registry import available_controllers
+    from decentral.registry import available_controllers, declared_runs
     from decentral.scenario import available_scenarios
 
     table = Table(title="controllers (entry points 'decentral.controllers')")
     table.add_column("name")
     table.add_column("import path")
+    table.add_column("runs (NAME@RUN)")
     for name, path in sorted(available_controllers().items()):
-        table.add_row(name, path)
+        table.add_row(name, path, ", ".join(f"@{r}" for r in declared_runs(name)))
     console.print(table)
     table = Table(title="conditions (compose with '+')")
     table.add_column("name")

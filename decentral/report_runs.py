@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from decentral.claims import check_claims
-from decentral.statistics import Estimate, Scores, iqm, pairwise, profiles, score_matrices
+from decentral.statistics import Estimate, Scores, iqm, pairwise, profiles, rate, score_matrices
 
 #: gap thresholds of the performance profiles [m]
 TAUS = np.concatenate([[0.0], np.geomspace(0.002, 2.0, 40)])
@@ -52,24 +52,39 @@ def _runs_line(gaps: dict[str, dict[str, Scores]]) -> str:
     return "Runs per method: " + "; ".join(parts) + "."
 
 
-def _iqm_table(gaps: dict[str, dict[str, Scores]], reps: int) -> tuple[list[str], dict]:
-    conditions = _order(gaps)
-    methods = sorted({m for c in gaps.values() for m in c})
-    estimates: dict[tuple[str, str], Estimate] = {}
-    for cond in conditions:
-        for method, scores in gaps[cond].items():
-            estimates[cond, method] = iqm(scores, reps)
+def _cell(est: Estimate, percent: bool = False) -> str:
+    def f(x: float) -> str:
+        return f"{100 * x:.0f} %" if percent else f"{x:.3g}"
+
+    tasks = est.episodes // max(est.runs, 1)
+    if est.runs <= 1:
+        return f"{f(est.value)} (1 run × {tasks})"
+    return f"{f(est.value)} [{f(est.low)}, {f(est.high)}] ({est.runs}×{tasks})"
+
+
+def _method_table(
+    by_condition: dict[str, dict[str, Scores]], estimate, percent: bool = False
+) -> list[str]:
+    """One row per method, one column per condition, cells from ``estimate(scores)``."""
+    conditions = _order(by_condition)
+    methods = sorted({m for c in by_condition.values() for m in c})
     lines = ["| method | " + " | ".join(conditions) + " |", "|---" * (len(conditions) + 1) + "|"]
     for method in methods:
         cells = [
-            f"{estimates[c, method]} ({estimates[c, method].runs}×"
-            f"{estimates[c, method].episodes // max(estimates[c, method].runs, 1)})"
-            if (c, method) in estimates
-            else "–"
+            _cell(estimate(by_condition[c][method]), percent) if method in by_condition[c] else "–"
             for c in conditions
         ]
         lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    return lines, estimates
+    return lines
+
+
+def _rates(rows: Sequence[dict[str, Any]], reps: int) -> list[str]:
+    lines = []
+    for metric, failed in (("success", 0.0), ("diverged", 1.0)):
+        lines += [f"**{metric}** rate, 95 % interval", ""]
+        found = score_matrices(rows, metric, failed=failed)
+        lines += [*_method_table(found, lambda s: rate(s, reps), percent=True), ""]
+    return lines
 
 
 def _pairs_tables(gaps: dict[str, dict[str, Scores]], reps: int) -> tuple[list[str], dict]:
@@ -158,7 +173,9 @@ NOTES = (
     "as an infinite gap. P(improvement): the probability that a random run of the row "
     "method ends closer to the optimum than one of the column method on a random task "
     "(ties 1/2), with an independent stratified bootstrap over each method's runs, for "
-    "methods with several runs. Profiles: the fraction of episodes with gap <= tau."
+    "methods with several runs. Success: final distance <= 3 cm; diverged: the gap grew by "
+    "more than 10 cm (a failed episode counts as diverged, not as a success). Profiles: the "
+    "fraction of episodes with gap <= tau."
 )
 
 
@@ -167,16 +184,17 @@ def runs_section(rows: Sequence[dict[str, Any]], folder: Path, reps: int = 1000)
     gaps = score_matrices(rows)
     if not gaps:
         return RunsSection(["no complete tasks to compare"], None)
-    table, _ = _iqm_table(gaps, reps)
+    table = _method_table(gaps, lambda s: iqm(s, reps))
     pair_lines, pairs = _pairs_tables(gaps, reps)
     figure = _plot_profiles(gaps, folder / "figures" / "profiles.png", min(reps, 500))
     md = [_runs_line(gaps), "", "### IQM of the gap to the optimum [m], 95 % interval", ""]
-    md += [*table, "", "### Probability of improvement", ""]
+    md += [*table, "", "### Success and divergence", "", *_rates(rows, reps)]
+    md += ["### Probability of improvement", ""]
     md += pair_lines or ["fewer than two methods with several runs: no pairwise table", ""]
     md += ["### Ranking the intervals support", ""]
     md += [*(_ranking(pairs) or ["no pair of methods with several runs"]), ""]
     md += ["### Performance profiles", "", "![profiles](figures/profiles.png)", ""]
-    md += ["### The paper's claims", "", *_claims(rows, reps), NOTES, ""]
+    md += ["### The paper's claims", "", *_claims(rows, reps), "", NOTES, ""]
     return RunsSection(md, figure)
 
 

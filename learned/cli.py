@@ -66,6 +66,8 @@ def train(
     if seed is not None and seeds is not None:
         raise ConfigError("give --seed N or --seeds SPEC, not both")
     shipped_file = shipped_path(algo, None, rewards[reward], ".json")
+    if not shipped_file.is_file():  # the tuned seeds' defaults
+        shipped_file = shipped_path(algo, None, None, ".json")
     if algo not in ("sarl", "marl-global", "marl-partial") or not shipped_file.is_file():
         raise ConfigError(f"unknown algorithm {algo!r}; accepted: sarl, marl-global, marl-partial")
     shipped = json.loads(shipped_file.read_text())

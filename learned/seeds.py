@@ -90,7 +90,7 @@ def train_seeds(
     workers = min(workers or os.cpu_count() or 1, len(seeds))
     runner = _run_ray if backend == "ray" else _run_local
     with _ProgressView(algo, seeds, options.get("total_steps"), progress) as view:
-        results = runner(algo, seeds, str(out), options, workers, address, view)
+        results = runner(algo, seeds, str(Path(out).resolve()), options, workers, address, view)
     return [results[s] for s in seeds]
 
 

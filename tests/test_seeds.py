@@ -66,6 +66,16 @@ def test_bad_seed_spec_on_the_command_line_is_one_line_exit_2():
     assert done.stderr.strip().count("\n") == 0 and "bad seed spec '2-x'" in done.stderr
 
 
+def test_train_seeds_on_the_command_line(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "decentral.cli", "train", "sarl", "--seeds", "2",
+                           "--steps", "8192", "--eval-every", "100000000", "--workers", "1",
+                           "--out", str(tmp_path)], capture_output=True, text=True)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((tmp_path / "sarl" / "seed2" / "sarl.json").read_text())
+    assert summary["seed"] == 2 and summary["steps"] == 8192
+    assert json.loads((tmp_path / "sarl" / "seed2" / "DONE").read_text())["success_at"] is None
+
+
 def test_runs_are_generic_name_at_run_specs(tmp_path, monkeypatch):
     (tmp_path / "held.py").write_text(RUNS_MODULE)
     monkeypatch.chdir(tmp_path)
@@ -150,6 +160,15 @@ def test_train_seeds_on_a_pool_then_ship(tmp_path):
     )  # fmt: skip
     with pytest.raises(ConfigError, match="no DONE file"):
         ship_run(tmp_path, "sarl", 3, None, tmp_path / "ship")
+
+
+def test_train_seeds_on_ray(tmp_path):
+    pytest.importorskip("ray", reason="ray is not installed (pip install 'decentral[ray]')")
+    done = train_seeds("marl-partial", [3], tmp_path, workers=1, backend="ray", progress=False,
+                       **SMOKE)  # fmt: skip
+    assert done[0]["seed"] == 3 and (tmp_path / "marl-partial" / "seed3" / "DONE").is_file()
+    with pytest.raises(ConfigError, match="unknown backend 'dask'; accepted: local, ray"):
+        train_seeds("sarl", [1], tmp_path, backend="dask")
 
 
 def test_time_to_success_reads_every_shipped_seed():

@@ -161,7 +161,8 @@ def test_report_section_has_iqm_pairs_profiles_and_claims(tmp_path):
     rows += [_row("ikpi-centralized", "disabled_arm", f"p{t % 3}", t // 3, 0.2) for t in range(6)]
     section = runs_section(rows, tmp_path, reps=100)
     md = "\n".join(section.markdown)
-    assert "| marl-partial | " in md and "(4×6)" in md and "(1×6)" in md
+    assert "| marl-partial | " in md and "(4×6)" in md and "(1 run × 6)" in md
+    assert "**success** rate" in md and "**diverged** rate" in md
     assert "P(row has a lower gap than column)" in md
     assert "marl-partial < marl-global" in md and "marl-partial < sarl" in md
     assert (
