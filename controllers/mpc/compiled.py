@@ -1,17 +1,19 @@
 """C code for casadi Functions: generated, compiled once per source, cached on disk, loaded.
 
 A set of casadi Functions is written out as one C file (``casadi.CodeGenerator``); the shared
-library built from it is named by ``sha256(source, casadi version, compiler, flags)``, so the
-key covers the problem (model, horizon, weights, solver options: they are all in the source)
-and a second construction of the same problem loads the cached library instead of compiling.
+library built from it is named by ``sha256(the Functions serialized, casadi version, compiler,
+flags)``, so the key covers the problem (model, horizon, weights, solver options: they
+are all in the Functions) and a second construction of the same problem loads the cached
+library instead of compiling.
 
 * cache: ``$DECENTRAL_CACHE/mpc`` (default ``$XDG_CACHE_HOME/decentral/mpc``, else
   ``~/.cache/decentral/mpc``);
 * compiler: ``$DECENTRAL_CC``, else ``$CC``, else ``gcc``; flags :data:`DEFAULT_FLAGS`
   or ``$DECENTRAL_MPC_CFLAGS`` (space separated);
-* concurrency: each process compiles into its own temporary file in the cache directory and
-  renames it into place (atomic on one file system), so parallel workers never load a
-  half-written library; the loser of a race just replaces an identical file.
+* concurrency: a worker takes a lock file per key (``flock``) while it compiles, so parallel
+  workers compile a shape once and the others wait for it; the library is written to a
+  temporary file in the cache directory and renamed into place (atomic on one file system),
+  so no worker ever loads a half-written library, even where locks do not work.
 
 :func:`load` returns :class:`CompiledFunction` objects (``ctypes`` calls of casadi's C API:
 no casadi call overhead), or raises :class:`CompileError` -- the caller falls back to the
@@ -20,9 +22,11 @@ interpreted Functions and says so once (:func:`notice`).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -40,6 +44,8 @@ DEFAULT_FLAGS = ("-O1",)
 _BASE_FLAGS = ("-fPIC", "-shared", "-Wl,-Bsymbolic", "-DCASADI_MAX_NUM_THREADS=64")
 _CASADI_DIR = Path(ca.__file__).parent
 _issued: set[str] = set()
+#: bumped when the generated source changes for the same Functions (part of the cache key)
+GENERATOR_VERSION = "2"
 
 
 class CompileError(RuntimeError):
@@ -79,13 +85,26 @@ def flags() -> tuple[str, ...]:
 
 
 def generate(functions: Sequence[ca.Function], name: str) -> str:
-    """The C source of ``functions`` (one file, casadi's C API per function)."""
+    """The C source of ``functions`` (one file, casadi's C API per function), plus
+    ``<function>_reset(mem)`` for those with a memory (a solver's workspace): it sets the
+    memory up afresh, as a new interpreted Function's is."""
     with tempfile.TemporaryDirectory() as tmp:
         gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "verbose": False})
         for f in functions:
             gen.add(f)
         gen.generate(tmp + os.sep)
-        return (Path(tmp) / f"{name}.c").read_text()
+        source = (Path(tmp) / f"{name}.c").read_text()
+    for f in functions:
+        found = re.search(
+            rf"int {re.escape(f.name())}_checkout\(void\) {{\s*return (casadi_f\d+)_checkout",
+            source,
+        )
+        if found and f"int {found[1]}_init_mem(int mem)" in source:
+            source += (
+                f"\nCASADI_SYMBOL_EXPORT int {f.name()}_reset(int mem) {{\n"
+                f"  {found[1]}_free_mem(mem);\n  return {found[1]}_init_mem(mem);\n}}\n"
+            )
+    return source
 
 
 def _link_flags(source: str) -> list[str]:
@@ -102,13 +121,12 @@ def _link_flags(source: str) -> list[str]:
 def library(functions: Sequence[ca.Function], name: str) -> tuple[Path, bool]:
     """``(path, compiled_now)``: the cached shared library of ``functions``, compiled first
     when it is not in the cache; :class:`CompileError` when that fails."""
-    try:
-        source = generate(functions, name)
-    except Exception as error:  # a plug-in without code generation
-        raise CompileError(f"casadi cannot generate C code for {name}: {error}") from None
     cc, opt = compiler(), flags()
+    serialized = [f.serialize() for f in functions]  # faster than generating the source
     key = hashlib.sha256(
-        "\0".join([source, ca.__version__, cc, *opt, *_BASE_FLAGS]).encode()
+        "\0".join(
+            [*serialized, name, GENERATOR_VERSION, ca.__version__, cc, *opt, *_BASE_FLAGS]
+        ).encode()
     ).hexdigest()[:20]
     directory = cache_dir()
     path = directory / f"{name}-{key}.so"
@@ -117,22 +135,53 @@ def library(functions: Sequence[ca.Function], name: str) -> tuple[Path, bool]:
     if shutil.which(cc) is None:
         raise CompileError(f"no C compiler {cc!r} found")
     directory.mkdir(parents=True, exist_ok=True)
+    with _locked(directory / f".{name}-{key}.lock"):
+        if path.exists():  # another worker compiled it while we waited
+            return path, False
+        try:
+            source = generate(functions, name)
+        except Exception as error:  # a plug-in without code generation
+            raise CompileError(f"casadi cannot generate C code for {name}: {error}") from None
+        _compile(source, name, directory, path, [cc, *opt, *_BASE_FLAGS])
+    return path, True
+
+
+@contextlib.contextmanager
+def _locked(lock: Path):
+    """An exclusive ``flock`` on ``lock`` (none where ``fcntl`` is missing)."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: the atomic rename alone keeps the cache sound
+        yield
+        return
+    with open(lock, "w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _compile(source: str, name: str, directory: Path, path: Path, compile_cmd: list[str]) -> None:
+    """Compile ``source`` into a temporary file next to ``path``, then rename it there."""
     fd, src = tempfile.mkstemp(prefix=f".{name}-", suffix=".c", dir=directory)
     tmp = src[:-2] + ".so"
     try:
         with os.fdopen(fd, "w") as out:
             out.write(source)
-        command = [cc, *opt, *_BASE_FLAGS, src, "-o", tmp, *_link_flags(source)]
-        done = subprocess.run(command, capture_output=True, text=True, check=False)
+        command = [*compile_cmd, src, "-o", tmp, *_link_flags(source)]
+        try:
+            done = subprocess.run(command, capture_output=True, text=True, check=False)
+        except OSError as error:
+            raise CompileError(f"cannot run {compile_cmd[0]}: {error}") from None
         if done.returncode != 0:
             tail = (done.stderr.strip().splitlines() or ["?"])[-1]
-            raise CompileError(f"{cc} failed on {name}: {tail}")
+            raise CompileError(f"{compile_cmd[0]} failed on {name}: {tail}")
         os.replace(tmp, path)  # atomic: other workers see the old state or the whole file
     finally:
         for leftover in (src, tmp):
             if os.path.exists(leftover):
                 os.unlink(leftover)
-    return path, True
 
 
 _INT = ctypes.c_longlong  # casadi_int in generated code
@@ -159,6 +208,8 @@ class CompiledFunction:
         self._mem = int(checkout())
         if self._mem < 0:
             raise CompileError(f"{name}: no free memory (too many instances in one process)")
+        if hasattr(lib, f"{name}_reset") and getattr(lib, f"{name}_reset")(self._mem):
+            raise CompileError(f"{name}: its memory could not be set up")
         self._release = getattr(lib, f"{name}_release")
         self._decref = getattr(lib, f"{name}_decref")
         self._arg = (ctypes.c_void_p * max(n_arg, 1))()

@@ -99,6 +99,8 @@ class RecedingHorizonMPC(Controller):
         self.time_limit = time_limit
         self.fail_at = frozenset(int(k) for k in fail_at)
         self.ocp = MultipleShootingOCP(self._define(), options)
+        if self.ocp.compiled:
+            problems.ee_position(np.zeros(3), np.zeros(7), use_c=True)  # load it now
         self.control_dt = DEFAULT_CONTROL_DT
         self.ocp.set_first_rate_limit(self._first_rate_limit(self.control_dt))
         self._clear()

@@ -14,13 +14,16 @@ Every nonzero of ``(H, g, A, c)`` either depends on the measurement -- the first
 * **feedback** (after it): the nonzeros that do (stage 0, and whatever ``p`` enters), the QP
   assembled and solved; the caller applies the first command of ``w + dw``.
 
-Both phases evaluate the very expressions of the unsplit step, so the split computes the same
-numbers (bit for bit) as linearising everything after the measurement; a preparation made on
-a different ``w`` (the warm start changed meanwhile) is redone inside the feedback phase.
+Both phases evaluate the expressions of the unsplit step (``H`` and ``g`` of stage 0 from the
+prepared Jacobian), so the split computes the numbers of linearising everything after the
+measurement, to round-off; a preparation made on a different ``w`` (the warm start changed
+meanwhile) is redone inside the feedback phase. The compiled and interpreted paths agree bit
+for bit (the C code performs the same floating-point operations; no ``-ffast-math``).
 
 :class:`InterpretedRTI` runs the casadi Functions in casadi's virtual machine and the QP
 plug-in from Python; :class:`CompiledRTI` runs C code generated from the same Functions (the
-QP solver included, where the plug-in generates code: OSQP, qrqp), one C call per phase.
+QP solver included, where the plug-in generates code: OSQP, qrqp; one C call to prepare, two
+for the feedback: its QP data, then the solver on the controller's own memory).
 """
 
 from __future__ import annotations
@@ -137,14 +140,15 @@ class RTIFunctions:
         return out
 
     def feedback_function(self) -> ca.Function:
-        """The feedback phase as one MX Function (measured nonzeros, assembly, QP) for code
-        generation: ``(w, p, fixed, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> (dw, lam_x, lam_a)``."""
+        """The feedback phase's QP data as one Function (measured nonzeros and assembly) for
+        code generation: ``(w, p, fixed, lbw, ubw, lbg, ubg) -> (h, g, a, lba, uba, lbx, ubx)``,
+        the inputs of the QP solver :attr:`qp` (generated as its own function, so that each
+        controller keeps its own solver memory, as the interpreted plug-in does)."""
         nw, ng = self.nw, self.ng
         w, p = ca.MX.sym("w", nw), ca.MX.sym("p", self.measure.size1_in(1))
         fixed = ca.MX.sym("fixed", self.n_fixed)
         lbw, ubw = ca.MX.sym("lbw", nw), ca.MX.sym("ubw", nw)
         lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
-        lam_x0, lam_a0 = ca.MX.sym("lam_x0", nw), ca.MX.sym("lam_a0", ng)
         measured = self.measure(w, p, fixed[: self.n_jac])
         parts, i, j = {}, self.n_jac, 0
         for key in BLOCKS:
@@ -159,23 +163,19 @@ class RTIFunctions:
         hess = ca.sparsity_cast(parts["h"], self.h_sparsity)
         if self.levenberg > 0:
             hess = hess + self.levenberg * ca.MX.eye(nw)
-        sol = self.qp(
-            h=hess,
-            g=parts["g"],
-            a=ca.sparsity_cast(parts["a"], self.a_sparsity),
-            lba=lbg - parts["c"],
-            uba=ubg - parts["c"],
-            lbx=lbw - w,
-            ubx=ubw - w,
-            x0=ca.MX.zeros(nw),
-            lam_x0=lam_x0,
-            lam_a0=lam_a0,
-        )
-        inputs = [w, p, fixed, lbw, ubw, lbg, ubg, lam_x0, lam_a0]
-        names = ["w", "p", "fixed", "lbw", "ubw", "lbg", "ubg", "lam_x0", "lam_a0"]
+        outputs = [
+            hess,
+            parts["g"],
+            ca.sparsity_cast(parts["a"], self.a_sparsity),
+            lbg - parts["c"],
+            ubg - parts["c"],
+            lbw - w,
+            ubw - w,
+        ]
         return ca.Function(
-            "mpc_feedback", inputs, [sol["x"], sol["lam_x"], sol["lam_a"]], names,
-            ["dw", "lam_x", "lam_a"],
+            "mpc_feedback", [w, p, fixed, lbw, ubw, lbg, ubg], outputs,
+            ["w", "p", "fixed", "lbw", "ubw", "lbg", "ubg"],
+            ["h", "g", "a", "lba", "uba", "lbx", "ubx"],
         )  # fmt: skip
 
 
@@ -244,17 +244,22 @@ class InterpretedRTI:
 
 
 class CompiledRTI(InterpretedRTI):
-    """The phases as generated C (:mod:`.compiled`): one C call each, the QP solver inside."""
+    """The phases as generated C (:mod:`.compiled`): the preparation one C call, the feedback
+    two (its QP data, then the QP solver on this controller's own solver memory)."""
 
     compiled = True
 
     def __init__(self, functions: RTIFunctions, name: str) -> None:
         super().__init__(functions)
-        (self._prepare, self._feedback), self.compiled_now = compiled.load(
-            [functions.prepare, functions.feedback_function()], name
+        loaded, self.compiled_now = compiled.load(
+            [functions.prepare, functions.feedback_function(), functions.qp], name
         )
+        self._prepare, self._data, self._qp = loaded
         nw, ng = functions.nw, functions.ng
-        self._dw, self._lam_x, self._lam_a = np.zeros(nw), np.zeros(nw), np.zeros(ng)
+        nh, na = functions.h_sparsity.nnz(), functions.a_sparsity.nnz()
+        sizes = (nh, nw, na, ng, ng, nw, nw)
+        self._qp_in = [np.zeros(n) for n in sizes] + [np.zeros(nw)]  # + x0 = 0
+        self._qp_out = [np.zeros(nw), np.zeros(1), np.zeros(ng), np.zeros(nw)]
 
     def prepare(self, w: np.ndarray) -> None:
         w = np.ascontiguousarray(w, dtype=float)
@@ -268,8 +273,11 @@ class CompiledRTI(InterpretedRTI):
         args = [np.ascontiguousarray(a, dtype=float) for a in (w, p)]
         args += [self._fixed]
         args += [np.ascontiguousarray(a, dtype=float) for a in (lbw, ubw, lbg, ubg)]
-        args += [np.ascontiguousarray(a, dtype=float) for a in (lam_x0, lam_a0)]
-        flag = self._feedback(args, [self._dw, self._lam_x, self._lam_a])
-        if flag:
+        qp_in = self._qp_in
+        if self._data(args, qp_in[:7]):
+            raise RuntimeError("compiled MPC feedback data failed")
+        duals = [np.ascontiguousarray(a, dtype=float) for a in (lam_x0, lam_a0)]
+        if self._qp([*qp_in, *duals], self._qp_out):  # nonzero: the QP was not solved
             return Step(None, None, None, 0)
-        return Step(self._dw.copy(), self._lam_x.copy(), self._lam_a.copy(), 0)
+        x, _, lam_a, lam_x = self._qp_out
+        return Step(x.copy(), lam_x.copy(), lam_a.copy(), 0)
