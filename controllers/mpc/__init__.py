@@ -24,6 +24,12 @@ The package, one concern per module:
   ``"fatrop"``), their check and their casadi option presets;
 * :mod:`.problems` -- the models, residuals and bounds of the three problems, and
   :class:`Weights`;
+* :mod:`.rti` -- the real-time iteration split into its preparation phase (linearisation of
+  what the measurement does not touch) and feedback phase (the rest, the QP), interpreted or
+  compiled;
+* :mod:`.compiled` -- C code generated from the casadi Functions, compiled once per problem
+  and cached on disk (``$DECENTRAL_CACHE/mpc``), loaded with ``ctypes``; the one-line
+  fallback notice when there is no C compiler;
 * :mod:`.controller` -- the receding-horizon loop: warm start, shift, fallback, status.
 """
 
