@@ -112,7 +112,9 @@ def resolve_controllers(names: list[str] | tuple[str, ...]) -> list[str]:
             base = name[:-2].strip()
             every = _every_run(base)
             if every == [base]:
-                raise ConfigError(f"controller {base!r} declares no runs; {name!r} is empty")
+                raise ConfigError(
+                    f"controller {base!r} has no runs (none declared or shipped); {name!r} is empty"
+                )
             add(every)
         else:
             add([name])

@@ -26,10 +26,12 @@ import contextlib
 import dataclasses
 import itertools
 import math
+import warnings
 from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
+import scipy.stats
 from rliable import library as rly
 from rliable import metrics as rlm
 
@@ -133,14 +135,15 @@ def _seeded(seed: int) -> Iterator[None]:
 
 
 def _estimate(scores: Scores, func, reps: int, seed: int) -> Estimate:
-    with _seeded(seed):
+    with _seeded(seed), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # inf - inf in percentiles: NaN
         point, interval = rly.get_interval_estimates(
             {"m": scores.values}, lambda s: np.array([func(s)]), reps=reps,
             confidence_interval_size=CONFIDENCE,
         )  # fmt: skip
-    low, high = interval["m"][:, 0]
-    return Estimate(float(point["m"][0]), float(low), float(high), len(scores.runs),
-                    scores.episodes)  # fmt: skip
+    value = float(point["m"][0])
+    low, high = (math.inf if math.isnan(b) else float(b) for b in interval["m"][:, 0])
+    return Estimate(value, low, high, len(scores.runs), scores.episodes)
 
 
 def iqm(scores: Scores, reps: int = 2000, seed: int = 0) -> Estimate:
@@ -214,10 +217,12 @@ def curve_band(
     """IQM over runs at each step of equally long ``curves`` (one per run) and its 95 %
     interval: ``(iqm, low, high)``, each as long as the curves."""
     stack = np.asarray(curves, dtype=float)  # runs x steps
+
+    def per_step(s: np.ndarray) -> np.ndarray:  # aggregate_iqm of each step's runs x 1 task
+        return scipy.stats.trim_mean(s[:, 0, :], proportiontocut=0.25, axis=0)
+
     with _seeded(seed):
         point, interval = rly.get_interval_estimates(
-            {"c": stack[:, None, :]},
-            lambda s: np.array([rlm.aggregate_iqm(s[:, :, i]) for i in range(s.shape[2])]),
-            reps=reps, confidence_interval_size=CONFIDENCE,
-        )  # fmt: skip
+            {"c": stack[:, None, :]}, per_step, reps=reps, confidence_interval_size=CONFIDENCE
+        )
     return point["c"], interval["c"][0], interval["c"][1]

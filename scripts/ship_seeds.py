@@ -26,6 +26,7 @@ def main() -> None:
     args = parser.parse_args()
     extra = {"trained_at_commit": args.commit, "source": str(args.runs)} if args.commit else {}
     defaults = {"eval_every": args.eval_every} if args.eval_every else {}
+    new: set[tuple[str, str | None]] = set()
     for folder, family in FAMILIES.items():
         for algo in ALGOS:
             for run in sorted((args.runs / folder / algo).glob("seed*")):
@@ -33,11 +34,15 @@ def main() -> None:
                 if not seed.isdigit() or not (run / "DONE").is_file():
                     print(f"skip {run} (not finished)")
                     continue
+                shipped = shipped_dir(algo, family) / f"seed{seed}.json"
+                if shipped.is_file() and shipped.stat().st_mtime >= (run / "DONE").stat().st_mtime:
+                    continue  # shipped already
                 ship_run(run, algo, int(seed), family, CHECKPOINT_DIR, extra, defaults)
                 print(f"shipped {run} -> {shipped_dir(algo, family)}/seed{seed}.*")
-            figure = plot_seed_curves(algo, shipped_dir(algo, family) / "curves.png", family)
-            if figure:
-                print(f"drew {figure}")
+                new.add((algo, family))
+    for algo, family in sorted(new, key=str):
+        figure = plot_seed_curves(algo, shipped_dir(algo, family) / "curves.png", family)
+        print(f"drew {figure}")
 
 
 if __name__ == "__main__":

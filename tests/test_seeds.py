@@ -68,11 +68,12 @@ def test_bad_seed_spec_on_the_command_line_is_one_line_exit_2():
 
 def test_train_seeds_on_the_command_line(tmp_path):
     done = subprocess.run([sys.executable, "-m", "decentral.cli", "train", "sarl", "--seeds", "2",
-                           "--steps", "8192", "--eval-every", "100000000", "--workers", "1",
+                           "--steps", "100", "--eval-every", "100000000", "--workers", "1",
                            "--out", str(tmp_path)], capture_output=True, text=True)  # fmt: skip
     assert done.returncode == 0, done.stderr
     summary = json.loads((tmp_path / "sarl" / "seed2" / "sarl.json").read_text())
-    assert summary["seed"] == 2 and summary["steps"] == 8192
+    batch = summary["config"]["num_envs"] * summary["config"]["num_steps"]
+    assert summary["seed"] == 2 and summary["steps"] == batch  # at least one update
     assert json.loads((tmp_path / "sarl" / "seed2" / "DONE").read_text())["success_at"] is None
 
 
