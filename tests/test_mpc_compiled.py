@@ -207,3 +207,13 @@ def test_both_phases_are_in_the_status_and_the_results(compiled_mpc):
     exact = CentralizedMPC(solver="ipopt")
     run_episode(Team([exact]), TARGETS["p1"], duration=0.2)
     assert exact.status()["preparation_time"] == 0.0 and not exact.ocp.compiled
+
+
+def test_a_deep_copy_gets_its_own_solver_memory(compiled_mpc):
+    import copy
+
+    twin = copy.deepcopy(compiled_mpc)
+    assert twin.ocp.compiled and twin.ocp.rti._qp is not compiled_mpc.ocp.rti._qp
+    a = run_episode(Team([CentralizedMPC(compiled=True)]), TARGETS["p1"], duration=1.0)
+    b = run_episode(Team([twin]), TARGETS["p1"], duration=1.0)
+    assert a.metrics["final_distance"] == pytest.approx(b.metrics["final_distance"], abs=1e-9)

@@ -251,6 +251,7 @@ class CompiledRTI(InterpretedRTI):
 
     def __init__(self, functions: RTIFunctions, name: str) -> None:
         super().__init__(functions)
+        self.name = name
         loaded, self.compiled_now = compiled.load(
             [functions.prepare, functions.feedback_function(), functions.qp], name
         )
@@ -260,6 +261,13 @@ class CompiledRTI(InterpretedRTI):
         sizes = (nh, nw, na, ng, ng, nw, nw)
         self._qp_in = [np.zeros(n) for n in sizes] + [np.zeros(nw)]  # + x0 = 0
         self._qp_out = [np.zeros(nw), np.zeros(1), np.zeros(ng), np.zeros(nw)]
+
+    def __deepcopy__(self, memo: dict) -> CompiledRTI:
+        """A copy with its own solver memory (the library loaded again from the cache)."""
+        new = CompiledRTI(self.f, self.name)
+        new._fixed = self._fixed.copy()
+        new._w = None if self._w is None else self._w.copy()
+        return new
 
     def prepare(self, w: np.ndarray) -> None:
         w = np.ascontiguousarray(w, dtype=float)
