@@ -133,7 +133,7 @@ def test_scenarios_of_the_protocol_evaluate_every_shipped_seed():
 
     for name in ("paper", "quick"):
         assert "*@*" in load_scenario(name).controllers
-    ablation = load_scenario("ablation")
+    ablation = load_scenario("paper-reward")
     assert set(ablation.conditions) == {"nominal", "disabled_arm", "perturbed_start"}
     assert any(c.endswith("-paper-reward@*") for c in ablation.controllers)
 
