@@ -217,3 +217,24 @@ def test_a_deep_copy_gets_its_own_solver_memory(compiled_mpc):
     a = run_episode(Team([CentralizedMPC(compiled=True)]), TARGETS["p1"], duration=1.0)
     b = run_episode(Team([twin]), TARGETS["p1"], duration=1.0)
     assert a.metrics["final_distance"] == pytest.approx(b.metrics["final_distance"], abs=1e-9)
+
+
+def test_controllers_come_and_go(cache):
+    """The last instance of a shape gone, the next one still gets a sound solver memory (a
+    subprocess: a fault here is a segmentation fault)."""
+    script = textwrap.dedent(
+        """
+        import gc
+        from decentral.controllers.mpc import CentralizedMPC
+        from decentral.interface import Team
+        from decentral.runner import run_episode
+        for _ in range(3):
+            controller = CentralizedMPC(horizon=3, compiled=True)
+            assert controller.ocp.compiled
+            run_episode(Team([controller]), (0.4, -0.6, 0.5), duration=0.3)
+            del controller
+            gc.collect()
+        """
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=300)
+    assert done.returncode == 0, done.stderr.decode()[-500:]

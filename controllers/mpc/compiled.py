@@ -202,6 +202,8 @@ class CompiledFunction:
         sizes = [_INT() for _ in range(4)]
         getattr(lib, f"{name}_work")(*(ctypes.byref(s) for s in sizes))
         n_arg, n_res, n_iw, n_w = (int(s.value) for s in sizes)
+        # one reference per instance, never given back: at zero casadi's generated code frees
+        # every memory, also those on its free list, which a later checkout would hand out
         getattr(lib, f"{name}_incref")()
         checkout = getattr(lib, f"{name}_checkout")
         checkout.restype = ctypes.c_int
@@ -211,7 +213,6 @@ class CompiledFunction:
         if hasattr(lib, f"{name}_reset") and getattr(lib, f"{name}_reset")(self._mem):
             raise CompileError(f"{name}: its memory could not be set up")
         self._release = getattr(lib, f"{name}_release")
-        self._decref = getattr(lib, f"{name}_decref")
         self._arg = (ctypes.c_void_p * max(n_arg, 1))()
         self._res = (ctypes.c_void_p * max(n_res, 1))()
         self._iw = np.zeros(max(n_iw, 1), dtype=np.int64)
@@ -228,11 +229,10 @@ class CompiledFunction:
         return self._f(arg, res, self._iw.ctypes.data, self._w.ctypes.data, self._mem)
 
     def __del__(self) -> None:
-        try:
+        """Give the memory back to the library's free list (the next instance resets it)."""
+        # (interpreter shutdown, or __init__ failed before the checkout: nothing to give back)
+        with contextlib.suppress(Exception):
             self._release(self._mem)
-            self._decref()
-        except Exception:  # interpreter shutdown
-            pass
 
 
 def load(functions: Sequence[ca.Function], name: str) -> tuple[list[CompiledFunction], bool]:
