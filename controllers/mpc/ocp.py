@@ -20,7 +20,10 @@ one stage, so the first rate limit is set apart (:meth:`MultipleShootingOCP.set_
 
 :class:`OCPProblem` states the problem, :class:`SolverOptions` how to solve it, and
 :class:`MultipleShootingOCP` transcribes the one with the other: per control step one or more
-Gauss-Newton QPs (``rti-*``) or one NLP solve (``ipopt``, ``fatrop``), warm started.
+Gauss-Newton QPs (``rti-*``) or one NLP solve (``ipopt``, ``fatrop``), warm started. An RTI
+step is split into :meth:`MultipleShootingOCP.prepare` (before the measurement) and the
+feedback phase inside :meth:`MultipleShootingOCP.solve` (:mod:`.rti`), each interpreted or
+compiled to C (:mod:`.compiled`).
 """
 
 from __future__ import annotations
@@ -227,7 +230,8 @@ class MultipleShootingOCP:
         """Improve ``w0`` (its ``z0`` is the initial condition); ``(w, success, iterations)``.
 
         On failure ``w0`` comes back unchanged; the dual variables of a successful solve are
-        kept for the next warm start (:attr:`lam_w`, :attr:`lam_g`)."""
+        kept for the next warm start (:attr:`lam_w`, :attr:`lam_g`). RTI solvers use the
+        preparation :meth:`prepare` made on this ``w0`` (any ``z0``), else prepare first."""
         lbw, ubw = self.lbw.copy(), self.ubw.copy()
         lbw[: self.nz] = ubw[: self.nz] = w0[: self.nz]
         if solvers.is_rti(self.solver):

@@ -12,6 +12,10 @@
 
 Options passed by the user (``solver_options``) replace the preset's top-level keys, e.g.
 ``{"osqp": {...}}`` replaces the whole OSQP dictionary.
+
+The RTI solvers run compiled (generated C, :mod:`.compiled`) by default where a C compiler is
+found (:func:`compiled_default`; the MPCs' ``compiled=`` picks per controller); the NLP
+solvers always run interpreted.
 """
 
 from __future__ import annotations
