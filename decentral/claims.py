@@ -3,7 +3,8 @@
 A :class:`Claim` is the paper's sentence, the condition it is about and the checks that
 make it testable; each :class:`Check` compares an interval (:mod:`decentral.statistics`)
 with a threshold: *supported* when the whole 95 % interval lies on the claimed side,
-*contradicted* when it lies wholly on the other, *not resolved* when it straddles it. A
+*contradicted* when it lies wholly on the other, *not resolved* when it straddles it (or
+when a method has a single run: no interval over runs). A
 claim is supported when every check is, contradicted when any check is, else not
 resolved. Every sentence of the verdicts is computed from the rows; nothing is typed in.
 
@@ -75,7 +76,9 @@ PAPER_CLAIMS = (
 )
 
 
-def _verdict(est: Estimate, threshold: float, above: bool) -> str:
+def _verdict(est: Estimate, threshold: float, above: bool, runs: int) -> str:
+    if runs < 2:
+        return OPEN + " (one run: no interval over runs)"
     if est.low > threshold:
         return SUPPORTED if above else CONTRADICTED
     if est.high < threshold:
@@ -106,7 +109,8 @@ def check_claim(
             return None
         if check.kind == "improves":
             est = improvement(gaps[method], gaps[other], reps)
-            verdict = _verdict(est, 0.5, True)
+            runs = min(len(gaps[method].runs), len(gaps[other].runs))
+            verdict = _verdict(est, 0.5, True, runs)
             evidence.append(
                 f"P({method} has a lower gap than {other}) = {_interval(est)}: {verdict}"
             )
@@ -116,13 +120,13 @@ def check_claim(
             scores: Scores = by[claim.condition][method]
             est = rate(scores, reps)
             above = check.kind == "rate_above"
-            verdict = _verdict(est, check.threshold, above)
+            verdict = _verdict(est, check.threshold, above, len(scores.runs))
             side = ">" if above else "<"
             evidence.append(
                 f"{method} {check.metric} in {_interval(est)} of episodes "
-                f"({len(scores.runs)} runs; claim: {side} {_pct(check.threshold)}): {verdict}"
+                f"(runs: {len(scores.runs)}; claim: {side} {_pct(check.threshold)}): {verdict}"
             )
-        verdicts.append(verdict)
+        verdicts.append(verdict.partition(" (")[0])
     overall = (
         CONTRADICTED
         if CONTRADICTED in verdicts

@@ -147,6 +147,11 @@ def test_a_claim_the_intervals_do_not_settle_is_not_resolved():
         if row["controller"] in ("marl-global@1", "marl-global@2"):
             row["metrics"]["diverged"] = True
     assert check_claims(half, reps=200)[""][0]["verdict"] == OPEN
+    single = [r for r in _claims_rows(PAPER_LIKE, lambda m: m == "marl-global")
+              if r["controller"].endswith("@1")]  # fmt: skip
+    verdicts = check_claims(single, reps=100)[""]
+    assert [v["verdict"] for v in verdicts] == [OPEN] * 4  # one run: no interval over runs
+    assert "one run: no interval over runs" in verdicts[0]["evidence"][0]
 
 
 def test_claims_are_also_checked_for_an_ablation_suffix():
