@@ -72,9 +72,9 @@ def _normalize(name: str) -> str:
 
 
 def _controller_parts(spec: str) -> list[str]:
-    if "=" not in spec:
-        return [spec.strip()]
-    return [part.partition("=")[2].strip() for part in spec.split(",")]
+    """The controller names of a spec: mixes split, a run (``NAME@RUN``) dropped."""
+    parts = [spec] if "=" not in spec else [part.partition("=")[2] for part in spec.split(",")]
+    return [part.strip().partition("@")[0].strip() for part in parts]
 
 
 def _entry_point(group: str, name: str) -> Any:
