@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from decentral.api import resolve_controllers
@@ -182,3 +183,14 @@ def test_time_to_success_reads_every_shipped_seed():
     with pytest.raises(ConfigError, match="unknown family 'nope'; accepted: paper-reward"):
         time_to_success("nope")
     assert CHECKPOINT_DIR.is_dir()
+
+
+def test_learning_curves_across_seeds(tmp_path):
+    from decentral.learned.curves import plot_seed_curves, seed_curves
+
+    curves = seed_curves("sarl")
+    assert len(curves) == len(shipped_seeds("sarl"))
+    assert all(c["step"][0] > 0 and np.isfinite(c["final_distance_median"]).all() for c in curves)
+    figure = plot_seed_curves("sarl", tmp_path / "curves.png")
+    assert figure.read_bytes()[:4] == b"\x89PNG"
+    assert plot_seed_curves("sarl", tmp_path / "none.png", family="no-such-family") is None
