@@ -59,7 +59,9 @@ def test_every_shipped_checkpoint_is_there():
         assert _shipped(algo)
 
 
-@pytest.mark.parametrize("checkpoint", SHIPPED, ids=[p.stem for p in SHIPPED])
+@pytest.mark.parametrize(
+    "checkpoint", SHIPPED, ids=[str(p.relative_to(CHECKPOINT_DIR)) for p in SHIPPED]
+)
 def test_onnxruntime_matches_the_policy_controller_on_recorded_observations(tmp_path, checkpoint):
     path = tmp_path / "policy.onnx"
     message = export_onnx(str(checkpoint), path)
