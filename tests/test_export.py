@@ -194,3 +194,12 @@ def test_the_docs_example_runs_and_matches_torch(monkeypatch, tmp_path):
         obs = {a: Observation(signals, get_observation_set(c.observation_set), a) for a in c.agents}
         for agent, torch_cmd in c.act(obs).items():
             assert np.abs(commands[agent] - torch_cmd).max() <= 1e-5
+
+
+def test_a_shipped_seed_by_name(tmp_path):
+    path = tmp_path / "seed.onnx"
+    export_onnx("sarl@1", path)
+    meta = read_layout(path)
+    assert meta["policy"] == "sarl@1" and meta["controllers"] == ["sarl@1"]
+    with pytest.raises(Exception, match=r"unknown shipped seed 'sarl@999'"):
+        export_onnx("sarl@999", tmp_path / "x.onnx")
