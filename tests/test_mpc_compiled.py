@@ -123,7 +123,7 @@ def test_parallel_workers_share_one_library(tmp_path):
 
 def test_the_split_assembles_the_unsplit_qp_data():
     """Preparation (what the measurement does not touch) + feedback (z0, p) = the whole
-    linearisation of the unsplit step, to round-off."""
+    linearisation of the unsplit step, bit for bit."""
     problem = problems.whole_body_problem(problems.Weights(), horizon=6, step=0.1)
     ocp = MultipleShootingOCP(problem, SolverOptions(compiled=False))
     f = ocp.rti.f
@@ -136,8 +136,8 @@ def test_the_split_assembles_the_unsplit_qp_data():
     ocp.rti.prepare(np.concatenate([moved[: ocp.nz], w[ocp.nz :]]))
     fixed = ocp.rti._fixed
     data = f.assemble(fixed, np.asarray(f.measure(w, p, fixed[: f.n_jac])).ravel())
-    np.testing.assert_allclose(data["h"], np.asarray(hess.nonzeros()), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(data["g"], np.asarray(grad).ravel(), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(data["h"], np.asarray(hess.nonzeros()))
+    np.testing.assert_array_equal(data["g"], np.asarray(grad).ravel())
     np.testing.assert_array_equal(data["a"], np.asarray(jac_g.nonzeros()))
     np.testing.assert_array_equal(data["c"], np.asarray(gv).ravel())
     assert f.n_measured < f.n_fixed  # most of the work is prepared ahead

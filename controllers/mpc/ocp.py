@@ -158,10 +158,14 @@ class MultipleShootingOCP:
         plugin_options = solvers.qp_options(
             plugin, self.N, self.nz, self.nu, n_rate_rows, options.overrides
         )
-        self.qp = ca.conic(
-            "mpc_qp", plugin, {"h": hess.sparsity(), "a": jac_g.sparsity()}, plugin_options
+        sparsity = {"h": hess.sparsity(), "a": jac_g.sparsity()}
+        self.qp = ca.conic("mpc_qp", plugin, sparsity, plugin_options)
+        # the same solver, raising when it does not solve: inside the interpreted feedback
+        # Function, where the caller cannot read a success flag
+        strict = ca.conic("mpc_qp", plugin, sparsity, {**plugin_options, "error_on_fail": True})
+        functions = rti.RTIFunctions(
+            self.w, p, self.nz, r, gv, self.qp, self.levenberg, strict_qp=strict
         )
-        functions = rti.RTIFunctions(self.w, p, self.nz, r, gv, self.qp, self.levenberg)
         self.rti: rti.InterpretedRTI = rti.InterpretedRTI(functions)
         want = solvers.compiled_default() if options.compiled is None else options.compiled
         if want:

@@ -14,16 +14,17 @@ Every nonzero of ``(H, g, A, c)`` either depends on the measurement -- the first
 * **feedback** (after it): the nonzeros that do (stage 0, and whatever ``p`` enters), the QP
   assembled and solved; the caller applies the first command of ``w + dw``.
 
-Both phases evaluate the expressions of the unsplit step (``H`` and ``g`` of stage 0 from the
-prepared Jacobian), so the split computes the numbers of linearising everything after the
-measurement, to round-off; a preparation made on a different ``w`` (the warm start changed
-meanwhile) is redone inside the feedback phase. The compiled and interpreted paths agree bit
-for bit (the C code performs the same floating-point operations; no ``-ffast-math``).
+Both phases evaluate the expressions of the unsplit step, cut in two, so the split computes
+the very numbers of linearising everything after the measurement; a preparation made on a
+different ``w`` (the warm start changed meanwhile) is redone inside the feedback phase. The
+compiled and interpreted paths agree bit for bit (the C code performs the same floating-point
+operations; no ``-ffast-math``).
 
-:class:`InterpretedRTI` runs the casadi Functions in casadi's virtual machine and the QP
-plug-in from Python; :class:`CompiledRTI` runs C code generated from the same Functions (the
-QP solver included, where the plug-in generates code: OSQP, qrqp; one C call to prepare, two
-for the feedback: its QP data, then the solver on the controller's own memory).
+:class:`InterpretedRTI` runs the casadi Functions in casadi's virtual machine (the feedback
+phase as one Function: QP data and QP plug-in); :class:`CompiledRTI` runs C code generated
+from the same Functions (the QP solver included, where the plug-in generates code: OSQP,
+qrqp; one C call to prepare, two for the feedback: its QP data, then the solver on the
+controller's own memory).
 """
 
 from __future__ import annotations
@@ -58,8 +59,9 @@ class RTIFunctions:
 
     From the residuals ``r(w, p)`` and constraints ``c(w)``: ``J = dr/dw``,
     ``H = 2 J'J + 1e-8 I``, ``g = 2 J'r``, ``A = dc/dw`` (the formulas of the unsplit step).
-    The feedback phase gets the prepared nonzeros of ``J`` as inputs rather than recomputing
-    them (``H`` and ``g`` are then the same products of the same numbers)."""
+    The feedback phase gets the subexpressions of its nonzeros that the measurement does not
+    touch (``casadi.extract_parametric``: the later stages' ``J`` in ``g``, ...) from the
+    preparation as inputs, so it recomputes nothing and evaluates the same operations."""
 
     def __init__(
         self,
@@ -70,6 +72,7 @@ class RTIFunctions:
         constraints: ca.SX,
         qp: ca.Function,
         levenberg: float,
+        strict_qp: ca.Function | None = None,
     ) -> None:
         nw = w.numel()
         jac_r = ca.jacobian(residuals, w)
@@ -81,49 +84,35 @@ class RTIFunctions:
         self.h_sparsity, self.a_sparsity = hess.sparsity(), jac_g.sparsity()
         self.levenberg = float(levenberg)
         self.qp = qp
+        self.strict_qp = strict_qp or qp
         measured_vars = ca.vertcat(w[:nz], p)
 
         def split(v: ca.SX) -> tuple[np.ndarray, np.ndarray]:
             mask = np.array(ca.which_depends(v, measured_vars, 1, True), dtype=bool)
             return np.flatnonzero(~mask), np.flatnonzero(mask)
 
-        # the Jacobian's prepared nonzeros become inputs of the feedback phase
-        j_nz = _nonzeros(jac_r)
-        j_fixed, j_measured = split(j_nz)
-        j_in = ca.SX.sym("J", len(j_fixed))
-        j_mixed = ca.SX.zeros(j_nz.numel())
-        j_mixed[j_fixed.tolist()] = j_in
-        j_mixed[j_measured.tolist()] = j_nz[j_measured.tolist()]
-        jac_fb = ca.SX(jac_r.sparsity(), j_mixed)
-        hess_fb = 2 * ca.mtimes(jac_fb.T, jac_fb) + 1e-8 * ca.SX.eye(nw)
-        grad_fb = 2 * ca.mtimes(jac_fb.T, residuals)
-
         dense_c = ca.densify(constraints)
         vectors = dict(
             zip(BLOCKS, [_nonzeros(hess), ca.densify(grad), _nonzeros(jac_g), dense_c], strict=True)
-        )
-        feedback_vectors = dict(
-            zip(
-                BLOCKS,
-                [_nonzeros(hess_fb), ca.densify(grad_fb), _nonzeros(jac_g), dense_c],
-                strict=True,
-            )
         )
         fixed, measured = {}, {}
         for key, v in vectors.items():
             fixed[key], measured[key] = split(v)
         self.split = Split(fixed, measured, {k: v.numel() for k, v in vectors.items()})
-        self.n_jac = len(j_fixed)
+        # the measured nonzeros' subexpressions that depend on w[nz:] alone (the Jacobian of
+        # the later stages in g = 2 J'r, ...) become inputs, computed by the preparation
+        late = ca.vertcat(*(vectors[k][measured[k].tolist()] for k in BLOCKS))
+        late, inputs, parametric = ca.extract_parametric(late, w[nz:])
+        inputs = ca.vertcat(*inputs) if inputs else ca.SX(0, 1)
+        parametric = ca.vertcat(*parametric) if parametric else ca.SX(0, 1)
+        self.n_jac = parametric.numel()
         prepared = [vectors[k][fixed[k].tolist()] for k in BLOCKS]
         self.prepare = ca.Function(
-            "mpc_prepare", [w], [ca.vertcat(j_nz[j_fixed.tolist()], *prepared)], ["w"],
-            ["fixed"],
-        )  # fmt: skip
+            "mpc_prepare", [w], [ca.vertcat(parametric, *prepared)], ["w"], ["fixed"]
+        )
         self.measure = ca.Function(
-            "mpc_measure", [w, p, j_in],
-            [ca.vertcat(*(feedback_vectors[k][measured[k].tolist()] for k in BLOCKS))],
-            ["w", "p", "J"], ["measured"],
-        )  # fmt: skip
+            "mpc_measure", [w, p, inputs], [late], ["w", "p", "J"], ["measured"]
+        )
         self.n_fixed = self.n_jac + int(sum(len(fixed[k]) for k in BLOCKS))
         self.n_measured = int(sum(len(measured[k]) for k in BLOCKS))
 
@@ -178,6 +167,23 @@ class RTIFunctions:
             ["h", "g", "a", "lba", "uba", "lbx", "ubx"],
         )  # fmt: skip
 
+    def solve_function(self) -> ca.Function:
+        """The whole feedback phase as one Function (QP data, then :attr:`strict_qp`, which
+        raises when it does not solve), for the interpreted path: one casadi call from Python
+        ``(w, p, fixed, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> (dw, lam_x, lam_a)``."""
+        data = self.feedback_function()
+        inputs = [ca.MX.sym(n, data.sparsity_in(i)) for i, n in enumerate(data.name_in())]
+        lam_x0, lam_a0 = ca.MX.sym("lam_x0", self.nw), ca.MX.sym("lam_a0", self.ng)
+        h, g, a, lba, uba, lbx, ubx = data(*inputs)
+        sol = self.strict_qp(
+            h=h, g=g, a=a, lba=lba, uba=uba, lbx=lbx, ubx=ubx, x0=ca.MX.zeros(self.nw),
+            lam_x0=lam_x0, lam_a0=lam_a0,
+        )  # fmt: skip
+        return ca.Function(
+            "mpc_feedback_solve", [*inputs, lam_x0, lam_a0],
+            [sol["x"], sol["lam_x"], sol["lam_a"]],
+        )  # fmt: skip
+
 
 @dataclass
 class Step:
@@ -198,6 +204,7 @@ class InterpretedRTI:
         self.f = functions
         self._w: np.ndarray | None = None  # the w[nz:] the preparation was made on
         self._fixed = np.zeros(functions.n_fixed)
+        self._solve: ca.Function | None = None  # built on first use (the compiled path has C)
 
     def prepare(self, w: np.ndarray) -> None:
         """Linearise the stages the measurement does not touch, at ``w``."""
@@ -211,35 +218,19 @@ class InterpretedRTI:
         self._w = None
 
     def feedback(self, w, p, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> Step:
-        """The QP at ``(w, p)`` from the prepared data, solved."""
-        f = self.f
-        measured = np.asarray(f.measure(w, p, self._fixed[: f.n_jac])).ravel()
-        data = f.assemble(self._fixed, measured)
-        hess = ca.DM(f.h_sparsity, data["h"])
-        if f.levenberg > 0:
-            hess = hess + f.levenberg * ca.DM.eye(f.nw)
-        gv = data["c"]
-        sol = f.qp(
-            h=hess,
-            g=data["g"],
-            a=ca.DM(f.a_sparsity, data["a"]),
-            lba=lbg - gv,
-            uba=ubg - gv,
-            lbx=lbw - w,
-            ubx=ubw - w,
-            x0=np.zeros(f.nw),
-            lam_x0=lam_x0,
-            lam_a0=lam_a0,
-        )
-        stats = f.qp.stats()
-        iterations = max(int(stats.get("iter_count", -1)), 0)
-        if not stats.get("success", False):
-            return Step(None, None, None, iterations)
+        """The QP at ``(w, p)`` from the prepared data, solved (one casadi call)."""
+        if self._solve is None:
+            self._solve = self.f.solve_function()
+        try:
+            dw, lam_x, lam_a = self._solve(w, p, self._fixed, lbw, ubw, lbg, ubg, lam_x0, lam_a0)
+        except RuntimeError:  # the QP was not solved (the strict solver raises)
+            return Step(None, None, None, 0)
+        try:  # the plug-in's own count, where its memory kept it
+            iterations = max(int(self.f.strict_qp.stats().get("iter_count", -1)), 0)
+        except RuntimeError:
+            iterations = 0
         return Step(
-            np.asarray(sol["x"]).ravel(),
-            np.asarray(sol["lam_x"]).ravel(),
-            np.asarray(sol["lam_a"]).ravel(),
-            iterations,
+            np.asarray(dw).ravel(), np.asarray(lam_x).ravel(), np.asarray(lam_a).ravel(), iterations
         )
 
 
