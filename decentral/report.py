@@ -29,6 +29,7 @@ import numpy as np
 
 from decentral.errors import ConfigError
 from decentral.metrics import gap_trace, summarize
+from decentral.registry import split_run
 from decentral.report_runs import runs_section, to_html
 from decentral.results import load_provenance, load_rows
 from decentral.task import OPTIMUM_TOL
@@ -151,7 +152,7 @@ def _series(row: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
 
 def _plot_grid(rows: Sequence[dict[str, Any]], conditions: list[str], path: Path) -> Path:
     targets = sorted({r["target_label"] for r in rows})
-    controllers = sorted({r["controller"] for r in rows})
+    controllers = sorted({split_run(r["controller"])[0] for r in rows})  # runs pooled
     colours = dict(
         zip(controllers, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 9, strict=False)
     )
@@ -164,7 +165,9 @@ def _plot_grid(rows: Sequence[dict[str, Any]], conditions: list[str], path: Path
             ax = axes[i][j]
             cell = [r for r in rows if r["condition"] == cond and r["target_label"] == label]
             for name in controllers:
-                series = [s for r in cell if r["controller"] == name and (s := _series(r))]
+                series = [
+                    s for r in cell if split_run(r["controller"])[0] == name and (s := _series(r))
+                ]
                 if not series:
                     continue
                 time = max((t for t, _ in series), key=len)  # shared grid; failed ones stop early
@@ -213,8 +216,8 @@ _NOTES = (
     "success: distance <= 3 cm; diverged: the gap grew by more than 10 cm; time to converge "
     "over those that converged (k/n). Degradation: mean gap under the condition minus the "
     "same controller's mean gap in nominal. Figure: median gap over time with the 10-90 % "
-    "band across episodes (symlog scale below 1 cm); an episode that stopped early counts "
-    "until it stopped."
+    "band across episodes, the runs of a method (NAME@RUN) pooled (symlog scale below 1 cm); "
+    "an episode that stopped early counts until it stopped."
 )
 
 
