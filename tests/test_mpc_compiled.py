@@ -134,7 +134,7 @@ def test_the_split_assembles_the_unsplit_qp_data():
     moved = w.copy()
     moved[: ocp.nz] += 0.1
     ocp.rti.prepare(np.concatenate([moved[: ocp.nz], w[ocp.nz :]]))
-    fixed = ocp.rti._fixed
+    fixed = ocp.rti.prepared
     data = f.assemble(fixed, np.asarray(f.measure(w, p, fixed[: f.n_jac])).ravel())
     np.testing.assert_array_equal(data["h"], np.asarray(hess.nonzeros()))
     np.testing.assert_array_equal(data["g"], np.asarray(grad).ravel())

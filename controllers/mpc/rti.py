@@ -134,14 +134,14 @@ class RTIFunctions:
         the inputs of the QP solver :attr:`qp` (generated as its own function, so that each
         controller keeps its own solver memory, as the interpreted plug-in does)."""
         nw, ng = self.nw, self.ng
-        w, p = ca.MX.sym("w", nw), ca.MX.sym("p", self.measure.size1_in(1))
-        fixed = ca.MX.sym("fixed", self.n_fixed)
-        lbw, ubw = ca.MX.sym("lbw", nw), ca.MX.sym("ubw", nw)
-        lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
+        w, p = ca.SX.sym("w", nw), ca.SX.sym("p", self.measure.size1_in(1))
+        fixed = ca.SX.sym("fixed", self.n_fixed)
+        lbw, ubw = ca.SX.sym("lbw", nw), ca.SX.sym("ubw", nw)
+        lbg, ubg = ca.SX.sym("lbg", ng), ca.SX.sym("ubg", ng)
         measured = self.measure(w, p, fixed[: self.n_jac])
         parts, i, j = {}, self.n_jac, 0
         for key in BLOCKS:
-            v = ca.MX.zeros(self.split.sizes[key])
+            v = ca.SX.zeros(self.split.sizes[key])
             nf, nm = len(self.split.fixed[key]), len(self.split.measured[key])
             if nf:
                 v[self.split.fixed[key].tolist()] = fixed[i : i + nf]
@@ -149,13 +149,13 @@ class RTIFunctions:
                 v[self.split.measured[key].tolist()] = measured[j : j + nm]
             parts[key] = v
             i, j = i + nf, j + nm
-        hess = ca.sparsity_cast(parts["h"], self.h_sparsity)
+        hess = ca.SX(self.h_sparsity, parts["h"])
         if self.levenberg > 0:
-            hess = hess + self.levenberg * ca.MX.eye(nw)
+            hess = hess + self.levenberg * ca.SX.eye(nw)
         outputs = [
             hess,
             parts["g"],
-            ca.sparsity_cast(parts["a"], self.a_sparsity),
+            ca.SX(self.a_sparsity, parts["a"]),
             lbg - parts["c"],
             ubg - parts["c"],
             lbw - w,
@@ -207,9 +207,15 @@ class InterpretedRTI:
         self._solve: ca.Function | None = None  # built on first use (the compiled path has C)
 
     def prepare(self, w: np.ndarray) -> None:
-        """Linearise the stages the measurement does not touch, at ``w``."""
-        self._fixed = np.asarray(self.f.prepare(w)).ravel()
+        """Linearise the stages the measurement does not touch, at ``w`` (kept as a casadi
+        DM: converting its thousands of numbers to numpy and back costs more than the VM)."""
+        self._fixed = self.f.prepare(w)
         self._w = w[self.f.nz :].copy()
+
+    @property
+    def prepared(self) -> np.ndarray:
+        """The preparation's numbers (subexpressions, then the nonzeros it computes)."""
+        return np.asarray(self._fixed, dtype=float).ravel()
 
     def prepared_for(self, w: np.ndarray) -> bool:
         return self._w is not None and np.array_equal(self._w, w[self.f.nz :])
