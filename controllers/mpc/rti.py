@@ -134,14 +134,16 @@ class RTIFunctions:
         the inputs of the QP solver :attr:`qp` (generated as its own function, so that each
         controller keeps its own solver memory, as the interpreted plug-in does)."""
         nw, ng = self.nw, self.ng
-        w, p = ca.SX.sym("w", nw), ca.SX.sym("p", self.measure.size1_in(1))
-        fixed = ca.SX.sym("fixed", self.n_fixed)
-        lbw, ubw = ca.SX.sym("lbw", nw), ca.SX.sym("ubw", nw)
-        lbg, ubg = ca.SX.sym("lbg", ng), ca.SX.sym("ubg", ng)
+        # MX, not SX: its copies generate as loops over index tables (the SX version, one
+        # line per number, took gcc 5x longer to compile than the preparation)
+        w, p = ca.MX.sym("w", nw), ca.MX.sym("p", self.measure.size1_in(1))
+        fixed = ca.MX.sym("fixed", self.n_fixed)
+        lbw, ubw = ca.MX.sym("lbw", nw), ca.MX.sym("ubw", nw)
+        lbg, ubg = ca.MX.sym("lbg", ng), ca.MX.sym("ubg", ng)
         measured = self.measure(w, p, fixed[: self.n_jac])
         parts, i, j = {}, self.n_jac, 0
         for key in BLOCKS:
-            v = ca.SX.zeros(self.split.sizes[key])
+            v = ca.MX.zeros(self.split.sizes[key])
             nf, nm = len(self.split.fixed[key]), len(self.split.measured[key])
             if nf:
                 v[self.split.fixed[key].tolist()] = fixed[i : i + nf]
@@ -149,13 +151,13 @@ class RTIFunctions:
                 v[self.split.measured[key].tolist()] = measured[j : j + nm]
             parts[key] = v
             i, j = i + nf, j + nm
-        hess = ca.SX(self.h_sparsity, parts["h"])
+        hess = ca.sparsity_cast(parts["h"], self.h_sparsity)
         if self.levenberg > 0:
-            hess = hess + self.levenberg * ca.SX.eye(nw)
+            hess = hess + self.levenberg * ca.MX.eye(nw)
         outputs = [
             hess,
             parts["g"],
-            ca.SX(self.a_sparsity, parts["a"]),
+            ca.sparsity_cast(parts["a"], self.a_sparsity),
             lbg - parts["c"],
             ubg - parts["c"],
             lbw - w,
