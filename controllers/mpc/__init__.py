@@ -33,6 +33,7 @@ The package, one concern per module:
 * :mod:`.controller` -- the receding-horizon loop: warm start, shift, fallback, status.
 """
 
+from decentral.controllers.mpc.compiled import CompiledMPCWarning
 from decentral.controllers.mpc.controller import (
     ArmMPC,
     BaseMPC,
@@ -51,6 +52,7 @@ __all__ = [
     "ArmMPC",
     "BaseMPC",
     "CentralizedMPC",
+    "CompiledMPCWarning",
     "HeightArmMPC",
     "MultipleShootingOCP",
     "OCPProblem",

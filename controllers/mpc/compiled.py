@@ -44,6 +44,8 @@ DEFAULT_FLAGS = ("-O1",)
 _BASE_FLAGS = ("-fPIC", "-shared", "-Wl,-Bsymbolic", "-DCASADI_MAX_NUM_THREADS=64")
 _CASADI_DIR = Path(ca.__file__).parent
 _issued: set[str] = set()
+#: seconds a compilation may take before the interpreted path takes over
+COMPILE_TIMEOUT = 900
 #: bumped when the generated source changes for the same Functions (part of the cache key)
 GENERATOR_VERSION = "2"
 
@@ -171,8 +173,10 @@ def _compile(source: str, name: str, directory: Path, path: Path, compile_cmd: l
             out.write(source)
         command = [*compile_cmd, src, "-o", tmp, *_link_flags(source)]
         try:
-            done = subprocess.run(command, capture_output=True, text=True, check=False)
-        except OSError as error:
+            done = subprocess.run(
+                command, capture_output=True, text=True, check=False, timeout=COMPILE_TIMEOUT
+            )
+        except (OSError, subprocess.TimeoutExpired) as error:
             raise CompileError(f"cannot run {compile_cmd[0]}: {error}") from None
         if done.returncode != 0:
             tail = (done.stderr.strip().splitlines() or ["?"])[-1]

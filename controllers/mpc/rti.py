@@ -198,7 +198,8 @@ class Step:
 
 
 class InterpretedRTI:
-    """The phases in casadi's virtual machine, the QP plug-in called from Python."""
+    """The phases in casadi's virtual machine: the preparation one casadi call, the feedback
+    another (:meth:`RTIFunctions.solve_function`: the QP data, then the plug-in)."""
 
     compiled = False
 
