@@ -161,6 +161,10 @@ def _locked(lock: Path):
         try:
             yield
         finally:
+            # tidy: a worker that opened the old file meanwhile finds the library there, and
+            # one that races a new lock at worst compiles again (the rename keeps it sound)
+            with contextlib.suppress(OSError):
+                os.unlink(lock)
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
