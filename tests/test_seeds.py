@@ -194,3 +194,18 @@ def test_learning_curves_across_seeds(tmp_path):
     figure = plot_seed_curves("sarl", tmp_path / "curves.png")
     assert figure.read_bytes()[:4] == b"\x89PNG"
     assert plot_seed_curves("sarl", tmp_path / "none.png", family="no-such-family") is None
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_the_paper_reward_ablation_ships_as_named_controllers(algo):
+    seeds = shipped_seeds(algo, "paper-reward")
+    if not seeds:
+        pytest.skip(f"no paper-reward {algo} seed shipped yet")
+    name = f"{algo}-paper-reward"
+    assert declared_runs(name) == [str(s) for s in seeds]
+    summary = json.loads(shipped_path(algo, seeds[0], "paper-reward", ".json").read_text())
+    reward = summary["config"]["reward"]
+    assert reward["posture_coef"] == 0.06 and reward["precision_coef"] == 0.0
+    assert reward["progress_coef"] == 0.0 and summary["family"] == "paper-reward"
+    team = build_team(f"{name}@{seeds[0]}")
+    assert all(c.name.startswith(f"{name}@{seeds[0]}") for c in team.controllers)
