@@ -2,7 +2,7 @@
 (runs pooled) nominal success, the IQM gap under each fault, and P(marl-partial has a lower
 gap than sarl / marl-global) per fault, each with its 95 % stratified-bootstrap interval.
 
-    python scripts/seed_numbers.py results/paper [--suffix -paper-reward]
+    python scripts/seed_numbers.py results/paper [--suffix=-paper-reward]
 """
 
 from __future__ import annotations
