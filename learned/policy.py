@@ -44,6 +44,7 @@ class PolicyController(Controller):
         self.agents = tuple(actor["agents"])
         self.observation_set = str(actor["observation_set"])
         self.name = name
+        self.checkpoint = path  # the file it came from (provenance of exports)
         self.layout = [(str(n), int(s)) for n, s in actor["layout"]]
         self.mean = actor["obs_mean"].double().numpy()
         self.std = np.sqrt(actor["obs_var"].double().numpy() + 1e-8)
