@@ -270,11 +270,19 @@ def arm_height_problem(weights: Weights, horizon: int, step: float) -> OCPProble
             np.sqrt(wts.posture) * (x - home),
         )
 
+    return _arm_alone(4, stage, terminal, horizon, h, rate_index)
+
+
+def _arm_alone(
+    n_params: int, stage, terminal, horizon: int, step: float, rate_index: list[int]
+) -> OCPProblem:
+    """An arm-only problem: ``q_{k+1} = q_k + h qdot_k`` within the joint velocity and
+    position bounds (the base static)."""
     return OCPProblem(
         nx=7,
         nu=7,
-        n_params=4,
-        dynamics=lambda x, u: x + h * u,
+        n_params=n_params,
+        dynamics=lambda x, u: x + step * u,
         stage=stage,
         terminal=terminal,
         horizon=horizon,
@@ -327,19 +335,7 @@ def arm_reach_problem(weights: Weights, horizon: int, step: float) -> OCPProblem
             np.sqrt(wts.posture) * (x - home),
         )
 
-    return OCPProblem(
-        nx=7,
-        nu=7,
-        n_params=6,
-        dynamics=lambda x, u: x + h * u,
-        stage=stage,
-        terminal=terminal,
-        horizon=horizon,
-        u_bounds=(-LIMITS.arm_velocity, LIMITS.arm_velocity),
-        x_bounds=_joint_bounds(),
-        rate_index=rate_index,
-        rate_limit=np.full(len(rate_index), np.inf),
-    )
+    return _arm_alone(6, stage, terminal, horizon, h, rate_index)
 
 
 def arm_reach_parameters(
