@@ -228,7 +228,8 @@ def to_html(lines: Sequence[str], folder: Path) -> str:
         elif line.startswith("### "):
             out.append(f"<h3>{inline(line[4:])}</h3>")
         elif line.lstrip().startswith("- "):
-            out.append(f"<ul><li>{inline(line.lstrip()[2:])}</li></ul>")
+            depth = 1 + (len(line) - len(line.lstrip())) // 2  # a sub-item nests one deeper
+            out.append(f"{'<ul>' * depth}<li>{inline(line.lstrip()[2:])}</li>{'</ul>' * depth}")
         elif line:
             out.append(f"<p>{inline(line)}</p>")
     flush()
