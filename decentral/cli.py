@@ -490,17 +490,21 @@ def report(
     console.print("wrote " + ", ".join(str(p) for p in [*paths.values(), *exports]))
 
 
+#: the benchmarks' controller option (one declaration for every bench command that takes it)
+_BenchControllers = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--controllers",
+        "--controller",
+        "-c",
+        help="controllers, repeated or ','/';'-separated (default: all registered)",
+    ),
+]
+
+
 @bench_app.command("paper")
 def bench_paper(
-    controllers: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--controllers",
-            "--controller",
-            "-c",
-            help="controllers, repeated or ','/';'-separated (default: all registered)",
-        ),
-    ] = None,
+    controllers: _BenchControllers = None,
     conditions: Annotated[
         list[str] | None,
         typer.Option("--conditions", "--condition", help="conditions (default: the paper's)"),
@@ -612,15 +616,7 @@ def bench_protocol(
     workers: Annotated[
         int, typer.Option(help="worker processes, for both sides (default 0: all cores)")
     ] = 0,
-    controllers: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--controllers",
-            "--controller",
-            "-c",
-            help="controllers, repeated or ','/';'-separated (default: all registered)",
-        ),
-    ] = None,
+    controllers: _BenchControllers = None,
 ) -> None:
     """The full protocol's wall time as a ratio to its bare-physics floor, per family.
 
