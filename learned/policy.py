@@ -10,17 +10,21 @@ Each loads a shipped seed (``run="3"``, the spec ``sarl@3``; default
 :data:`~decentral.learned.checkpoint.DEFAULT_SEED`) or a ``checkpoint`` file.
 
 Evaluation is deterministic: the command is the policy mean, clipped to the normalised
-action box and scaled to command units; the world applies its limits on top.
+action box and scaled to command units; the world applies its limits on top. The mean is
+computed with numpy in float64 from the trained float32 weights (:class:`PolicyMLP`), one
+observation at a time, so an episode's numbers never depend on what else its process runs.
+A process loads each checkpoint file once (:func:`load_controllers` keeps the last few it
+read, keyed by path, size and modification time).
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from decentral.agents import command_slices
 from decentral.errors import CheckpointError
@@ -28,7 +32,9 @@ from decentral.interface import Controller
 from decentral.learned.checkpoint import (
     DEFAULT_SEED,
     build_actor,
+    check_layout,
     load_checkpoint,
+    resolve,
     shipped_path,
     shipped_seeds,
 )
@@ -36,11 +42,76 @@ from decentral.observability import Observation
 from decentral.registry import drives, runs
 
 
+class PolicyMLP:
+    """An actor's mean network evaluated with numpy in float64, one observation at a time.
+
+    The trained float32 weights, exactly, in float64 (as the ONNX export computes), layer by
+    layer ``h = tanh(W h + b)``, the last layer linear. Every call evaluates one vector with
+    the same fixed-size operations into the same buffers, so a command depends only on its
+    own observation: never on which other episodes a process ran before or beside it. It
+    replaces the per-step torch call, whose framework overhead (module dispatch, tensor
+    conversions) cost about ten times the arithmetic of these small networks.
+    """
+
+    def __init__(self, state_dict: Mapping[str, Any], sizes: list[int], path: str) -> None:
+        layers = len(sizes) - 1
+        expected = {"log_std": (sizes[-1],)}
+        for i in range(layers):
+            expected[f"mean.{2 * i}.weight"] = (sizes[i + 1], sizes[i])
+            expected[f"mean.{2 * i}.bias"] = (sizes[i + 1],)
+        missing = [k for k in expected if k not in state_dict]
+        extra = [k for k in state_dict if k not in expected]
+        shapes = [
+            f"{k}: {tuple(state_dict[k].shape)} instead of {shape}"
+            for k, shape in expected.items()
+            if k in state_dict and tuple(state_dict[k].shape) != shape
+        ]
+        problems = [
+            *([f"missing {', '.join(missing)}"] if missing else []),
+            *([f"unexpected {', '.join(extra)}"] if extra else []),
+            *shapes,
+        ]
+        if problems:
+            raise CheckpointError(
+                f"checkpoint {path} weights do not fit the network: {'; '.join(problems)}"
+            )
+
+        def array(key: str) -> np.ndarray:
+            return state_dict[key].detach().cpu().double().numpy()
+
+        # W h + b as one product [W | b] [h; 1]: each layer's input buffer ends in a 1
+        self.weights = [
+            np.ascontiguousarray(
+                np.hstack([array(f"mean.{2 * i}.weight"), array(f"mean.{2 * i}.bias")[:, None]])
+            )
+            for i in range(layers)
+        ]
+        self._inputs = [np.ones(size + 1) for size in sizes[:-1]]
+
+    @property
+    def input(self) -> np.ndarray:
+        """The buffer the next call reads its observation from (write it, then call)."""
+        return self._inputs[0][:-1]
+
+    def __call__(self, z: np.ndarray | None = None) -> np.ndarray:
+        """The network's output (a new array) for one normalised observation ``z``, or for
+        the one already in :attr:`input`."""
+        if z is not None:
+            self.input[:] = z
+        for w, x, y in zip(self.weights[:-1], self._inputs[:-1], self._inputs[1:], strict=True):
+            hidden = y[:-1]
+            np.dot(w, x, out=hidden)
+            np.tanh(hidden, out=hidden)
+        return np.dot(self.weights[-1], self._inputs[-1])
+
+
 class PolicyController(Controller):
     """One actor of a checkpoint: normalise the observation, take the mean, scale it."""
 
     def __init__(self, actor: dict[str, Any], path: str, name: str) -> None:
-        self.net = build_actor(actor, path)
+        check_layout(actor, path)
+        self._actor = actor
+        self._net: Any = None
         self.agents = tuple(actor["agents"])
         self.observation_set = str(actor["observation_set"])
         self.name = name
@@ -50,25 +121,53 @@ class PolicyController(Controller):
         self.std = np.sqrt(actor["obs_var"].double().numpy() + 1e-8)
         self.clip = float(actor["obs_clip"])
         self.scale = actor["action_scale"].double().numpy()
+        sizes = [len(self.mean), *(int(h) for h in actor["hidden"]), len(self.scale)]
+        self.mlp = PolicyMLP(actor["state_dict"], sizes, path)
         self._splits = list(command_slices(self.agents).items())
+
+    @property
+    def net(self) -> Any:
+        """The actor as a torch module (built on first use: ONNX export reads its layers;
+        evaluation uses :attr:`mlp`, the same weights in float64)."""
+        if self._net is None:
+            self._net = build_actor(self._actor, self.checkpoint)
+        return self._net
 
     def action(self, vector: np.ndarray) -> np.ndarray:
         """Deterministic normalised action in [-1, 1] for one flat observation vector."""
-        z = np.clip((np.asarray(vector, dtype=float) - self.mean) / self.std, -self.clip, self.clip)
-        with torch.no_grad():
-            mean = self.net(torch.as_tensor(z, dtype=torch.float32).unsqueeze(0))[0]
-        return np.clip(mean.double().numpy(), -1.0, 1.0)
+        z = self.mlp.input  # normalised in place: np.clip's own overhead is its arithmetic's
+        np.subtract(vector, self.mean, out=z)
+        np.divide(z, self.std, out=z)
+        np.minimum(np.maximum(z, -self.clip, out=z), self.clip, out=z)
+        action = self.mlp()
+        return np.minimum(np.maximum(action, -1.0, out=action), 1.0, out=action)
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         command = self.action(obs[self.agents[0]].vector()) * self.scale
         return {agent: command[part].copy() for agent, part in self._splits}
 
 
+@functools.lru_cache(maxsize=32)
+def _read(path: str, mtime_ns: int, size: int) -> dict[str, Any]:
+    return load_checkpoint(path)
+
+
+def _load(checkpoint: str | Path) -> dict[str, Any]:
+    """:func:`load_checkpoint`, read once per process while the file stays the same (a
+    sweep builds the same policy for every episode; nothing here changes what it returns)."""
+    path = resolve(checkpoint)
+    try:
+        stat = path.stat()
+    except OSError:
+        return load_checkpoint(checkpoint)  # says what is wrong with it
+    return _read(str(path), stat.st_mtime_ns, stat.st_size)
+
+
 def load_controllers(
     checkpoint: str | Path, agents: tuple[str, ...] | None = None, label: str | None = None
 ) -> list[PolicyController]:
     """Controllers for every actor of ``checkpoint`` (or only the one driving ``agents``)."""
-    data = load_checkpoint(checkpoint)
+    data = _load(checkpoint)
     path = data["path"]
     label = label or str(data.get("algo", Path(path).stem))
     actors = data["actors"]
