@@ -210,6 +210,34 @@ class DelayCommands(Fault):
 
 
 @dataclass(frozen=True)
+class Latency(Fault):
+    """A control latency: every agent's commands arrive ``steps`` whole control steps late
+    (the link between controllers and robot; until the first arrives the robot holds
+    still). Unlike :class:`DelayCommands` it is counted in steps, so it means the same link
+    at any control rate, and it delays every agent."""
+
+    steps: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int):
+            raise ConfigError(f"Latency steps {self.steps!r}; accepted: an int 0..100")
+        if not 0 <= self.steps <= 100:
+            raise ConfigError(f"Latency steps {self.steps}; accepted: 0..100 control steps")
+
+    def command_filter(self, control_dt: float) -> CommandFilter:
+        still = {agent: np.zeros(AGENTS[agent].command_size) for agent in AGENT_NAMES}
+        queue: deque[Mapping[str, np.ndarray]] = deque([still] * self.steps)
+
+        def late(commands, time):
+            if self.steps == 0:
+                return commands
+            queue.append({k: np.array(v, dtype=float) for k, v in commands.items()})
+            return queue.popleft()
+
+        return late
+
+
+@dataclass(frozen=True)
 class Condition:
     name: str
     faults: tuple[Fault, ...] = ()
@@ -267,6 +295,7 @@ _builtin: Mapping[str, tuple[tuple[Fault, ...], str]] = {
     "weak_arm": ((ScaleCommands("arm", 0.3),), "arm joint speeds scaled by 0.3"),
     "weak_base": ((ScaleCommands("base", 0.3),), "base velocities scaled by 0.3"),
     "lagging_arm": ((DelayCommands("arm", 0.25),), "arm commands applied 0.25 s late"),
+    "latency": ((Latency(1),), "every command arrives one control step (50 ms) late"),
 }
 for _name, (_faults, _text) in _builtin.items():
     register_condition(Condition(_name, _faults, _text))
@@ -279,6 +308,7 @@ __all__ = [
     "DisableAgent",
     "Fault",
     "InitialState",
+    "Latency",
     "LockJoint",
     "PerturbArmStart",
     "Push",

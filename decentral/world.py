@@ -2,7 +2,8 @@
 
 One control step::
 
-    commands -> faults (drop, freeze, filter) -> limits -> simulator.step(actuation, forces)
+    commands -> faults (drop, freeze, filter, delay) -> limits -> lag
+             -> simulator.step(actuation, forces)
     simulator signals (true state) -> sensor faults -> read-only observed signals
 
 Faults come from the :class:`~decentral.conditions.Condition` (data that says what each fault
@@ -18,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from decentral.actuation import actuate
+from decentral.actuation import ActuatorState, actuate, at_rest
 from decentral.agents import AGENTS
 from decentral.conditions import Condition, get_condition
 from decentral.robot import LIMITS, Limits, spec
@@ -53,7 +54,12 @@ def _read_only(*signal_dicts: dict[str, np.ndarray]) -> None:
 
 
 class World:
-    """A simulator of the robot under one condition, behind the one pipeline."""
+    """A simulator of the robot under one condition, behind the one pipeline.
+
+    ``limits`` are the robot's limits and actuator lag (:class:`~decentral.robot.Limits`).
+    A control latency is a condition (``"latency"``, :class:`~decentral.conditions.Latency`),
+    so it composes with every fault.
+    """
 
     def __init__(
         self,
@@ -103,8 +109,7 @@ class World:
         self.initial = state
         self._filters = [f.command_filter(self.control_dt) for f in self._filtering]
         self.target = np.asarray(target, dtype=float).copy()
-        self.arm_reference = state.arm_q.copy()
-        self.base_command = _zero_command("base")
+        self.actuators: ActuatorState = at_rest(state.arm_q.copy())
         self._steps = 0
         self.time = 0.0
         true = self.simulator.reset(state, self.target)
@@ -120,21 +125,25 @@ class World:
         return self._result(true, {"base": actuation.base, "arm": actuation.arm})
 
     def apply(self, commands: Mapping[str, np.ndarray]) -> Actuation:
-        """Commands through the faults and the limits, as the actuators will get them."""
+        """Commands through the faults, the limits and the lag, as the actuators get them."""
         for command_filter in self._filters:
             commands = command_filter(commands, self.time)
-        base, arm, self.arm_reference = actuate(
+        state = actuate(
             self.limits,
+            self.actuators,
             commands.get("base", _zero_command("base")),
             commands.get("arm", _zero_command("arm")),
-            self.base_command,
-            self.arm_reference,
             self._base_enabled,
             self._arm_enabled,
             self.control_dt,
         )
-        self.base_command = base
-        return Actuation(base, arm, self.arm_reference)
+        self.actuators = state
+        return Actuation(state.base, state.arm, state.arm_reference)
+
+    @property
+    def arm_reference(self) -> np.ndarray:
+        """The arm's joint position reference (what its servos hold)."""
+        return self.actuators.arm_reference
 
     def _result(self, true: dict[str, np.ndarray], applied: dict[str, np.ndarray]) -> StepResult:
         observed = true

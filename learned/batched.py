@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from decentral.actuation import actuate
+from decentral.actuation import ActuatorState, actuate, at_rest
 from decentral.agents import COMMAND_SIZE, command_slices
 from decentral.conditions import Condition, get_condition
 from decentral.errors import ConfigError
@@ -180,6 +180,7 @@ class BatchedReach:
         self.arm_enabled = torch.ones(num_envs, len(spec.ARM_JOINTS), dtype=torch.bool)
         self.steps = torch.zeros(num_envs, dtype=torch.long)
         self.distance = torch.zeros(num_envs)
+        self.actuators: ActuatorState = at_rest(self.sim.state["arm_q"].clone())
 
     def _uniform(self, shape, low, high) -> torch.Tensor:
         return low + (high - low) * torch.rand(shape, generator=self.gen)
@@ -224,6 +225,11 @@ class BatchedReach:
         self.arm_enabled[mask] = torch.stack([self._arm_mask(c) for c in self.conditions])[index]
         self.steps[mask] = 0
         signals = self.sim.reset(InitialState(base_pose, arm_q), target, mask)
+        rest = at_rest(signals["arm_q"])
+        column = mask.unsqueeze(1)
+        self.actuators = ActuatorState(
+            *(torch.where(column, new, old) for new, old in zip(rest, self.actuators, strict=True))
+        )
         self.distance[mask] = torch.linalg.norm(signals["ee_pos"][mask] - target, dim=1)
 
     @staticmethod
@@ -244,18 +250,17 @@ class BatchedReach:
         """Advance one control step. Returns ``(state, reward, truncated, final_state)``;
         ``final_state`` is the pre-reset state of envs that timed out (for bootstrapping)."""
         a = torch.clamp(action, -1.0, 1.0)
-        s = self.sim.state
-        base, arm, reference = actuate(
+        self.actuators = actuate(
             self.limits,
+            self.actuators,
             a[:, _BASE] * self.limits.base_velocity,
             a[:, _ARM] * self.cfg.arm_action_scale,
-            s["base_vel"],
-            s["arm_q"],
             self.base_enabled,
             self.arm_enabled,
             self.cfg.control_dt,
         )
-        signals = self.sim.step(Actuation(base, arm, reference))
+        act = self.actuators
+        signals = self.sim.step(Actuation(act.base, act.arm, act.arm_reference))
         d = torch.linalg.norm(signals["ee_pos"] - signals["target"], dim=1)
         reward = reach_reward(self.rew, d, self.distance, a, signals["arm_q"])
         self.distance = d

@@ -31,15 +31,17 @@ def test_weak_and_lagging_faults_scale_and_delay_only_their_agent():
     import numpy as np
 
     from decentral import World
+    from decentral.robot import LIMITS
 
+    instant = LIMITS.without_lag()  # the faults alone, not the actuators' lag
     command = {"base": np.array([0.1, 0.2]), "arm": np.full(7, 0.2)}
     for name, base, arm in (("weak_arm", 1.0, 0.3), ("weak_base", 0.3, 1.0)):
-        world = World(name)
+        world = World(name, limits=instant)
         world.reset([1, 0, 0.5])
         applied = world.step(command).applied
         np.testing.assert_allclose(applied["base"], base * command["base"])
         np.testing.assert_allclose(applied["arm"], arm * command["arm"])
-    world = World("lagging_arm")
+    world = World("lagging_arm", limits=instant)
     for _ in range(2):  # the delay line starts empty at every reset
         world.reset([1, 0, 0.5])
         arms = [world.step(command).applied["arm"] for _ in range(6)]

@@ -68,12 +68,15 @@ def test_batched_model_rate_limits_base_and_clips_arm():
     state, *_ = env.step(action)
     dt = env.cfg.control_dt
     s = signal_slices()
-    np.testing.assert_allclose(
-        state[0, s["base_vel"]].numpy(), LIMITS.base_acceleration * dt, rtol=1e-5
-    )
+    first = LIMITS.lag(LIMITS.base_acceleration * dt, 0.0, LIMITS.base_time_constant, dt)
+    np.testing.assert_allclose(state[0, s["base_vel"]].numpy(), first, rtol=1e-5)
     for _ in range(200):
         state, *_ = env.step(action)
-    np.testing.assert_allclose(state[0, s["base_vel"]].numpy(), LIMITS.base_velocity, rtol=1e-5)
+    # full speed and yaw rate asked: the wheel budget scales both (the radius kept)
+    boxed = LIMITS.base_velocity
+    np.testing.assert_allclose(
+        state[0, s["base_vel"]].numpy(), boxed / LIMITS.wheel_load(boxed), rtol=1e-5
+    )
     q = state[0, s["arm_q"]].numpy()
     assert np.all(q <= LIMITS.arm_upper + 1e-6)
     np.testing.assert_allclose(q, LIMITS.arm_upper, atol=1e-5)  # all joints driven up

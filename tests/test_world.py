@@ -24,7 +24,7 @@ def test_base_never_moves_sideways():
     mid_yaw = 0.5 * (poses[1:, 2] + poses[:-1, 2])
     lateral = -np.sin(mid_yaw) * step[:, 0] + np.cos(mid_yaw) * step[:, 1]
     forward = np.cos(mid_yaw) * step[:, 0] + np.sin(mid_yaw) * step[:, 1]
-    assert np.abs(forward).max() > 0.04  # it does move
+    assert np.abs(forward).max() > 0.02  # it does move (at the wheel budget's 0.57 m/s)
     # O(dt) integration creep only (see World's docstring): below 1 % of the travel
     assert np.abs(lateral).max() < 0.01 * np.abs(forward).max()
     straight = World("nominal")
@@ -54,13 +54,23 @@ def test_commands_are_clipped_to_the_limits():
     world.reset([1, 1, 0.5])
     for _ in range(20):
         applied = world.step({"base": np.array([50.0, -50.0]), "arm": np.full(7, 100.0)}).applied
-    assert np.allclose(applied["base"], [LIMITS.base_velocity[0], -LIMITS.base_velocity[1]])
+    # the box (1 m/s, 2 rad/s), then the wheel budget: both scaled, the radius kept
+    boxed = np.array([LIMITS.base_velocity[0], -LIMITS.base_velocity[1]])
+    assert np.allclose(applied["base"], boxed / LIMITS.wheel_load(boxed))
     assert np.allclose(applied["arm"], LIMITS.arm_velocity)
     assert np.all(world.arm_reference <= LIMITS.arm_upper)
-    # acceleration limit: the first step can only reach a * dt
-    world.reset([1, 1, 0.5])
-    applied = world.step({"base": np.array([1.0, 2.0]), "arm": np.zeros(7)}).applied
+    # acceleration limits: the first step can only reach a * dt (before the lag)
+    instant = World("nominal", limits=LIMITS.without_lag())
+    instant.reset([1, 1, 0.5])
+    applied = instant.step({"base": np.array([1.0, 2.0]), "arm": np.full(7, 9.0)}).applied
     assert np.allclose(applied["base"], LIMITS.base_acceleration * world.control_dt)
+    assert np.allclose(applied["arm"], LIMITS.arm_acceleration * world.control_dt)
+    lagged = World("nominal")
+    lagged.reset([1, 1, 0.5])
+    applied = lagged.step({"base": np.array([1.0, 2.0]), "arm": np.zeros(7)}).applied
+    ramp = LIMITS.base_acceleration * world.control_dt
+    gain = 1 - np.exp(-world.control_dt / LIMITS.base_time_constant)
+    assert np.allclose(applied["base"], gain * ramp)
 
 
 def test_perturbed_start_is_seeded_and_stated():
@@ -105,14 +115,14 @@ def test_a_command_filter_fault_is_applied_before_the_limits():
         def filter_commands(self, commands, time):
             return {agent: 0.5 * value for agent, value in commands.items()}
 
-    world = World(Condition("half", (HalfSpeed(),)))
+    world = World(Condition("half", (HalfSpeed(),)), limits=LIMITS.without_lag())
     world.reset([1, 0, 0.5])
     applied = world.step({"base": np.array([0.1, 0.0]), "arm": np.full(7, 0.2)}).applied
     assert np.allclose(applied["base"], [0.05, 0.0]) and np.allclose(applied["arm"], 0.1)
 
 
 def test_locked_joint_and_disabled_base_declarations_reach_the_actuators():
-    world = World("locked_elbow+disabled_base")
+    world = World("locked_elbow+disabled_base", limits=LIMITS.without_lag())
     world.reset([1, 0, 0.5])
     applied = world.step({"base": np.array([0.1, 0.3]), "arm": np.full(7, 0.2)}).applied
     assert np.array_equal(applied["base"], [0.0, 0.0])

@@ -6,14 +6,15 @@ sent with how far it did, from ``base_vel``, ``arm_qd`` (free of ``sensor_noise`
 ``arm_q`` (noised: 0.01 rad):
 
 * base -- the velocity servos are stiff: a healthy base moves at the command as the limits
-  pass it, ``x_k = clip_base(command, x_{k-1}, dt)`` (the healthy model's own previous
-  velocity, not the observed one: a weak base must not pull its own expectation down),
-  against ``y = base_vel``;
+  and the actuator lag pass it (:func:`decentral.actuation.actuate` on the healthy model's
+  own previous state, not the observed one: a weak base must not pull its own expectation
+  down), against ``y = base_vel``;
 * arm -- the position servos track a reference ``q*`` integrated from the commands (within
   the joint range), ``kp (q* - q) = kv q' + M q''``; between control steps the fast part has
   settled, so the reference is reconstructed from the measurements as ``q* ~ q + tau q'``
-  (``tau = kv/kp = 0.1 s``). A healthy joint's reference moves by the command:
-  ``x = (clip(q*_prev + command dt) - q*_prev) / dt`` against ``y = (q* - q*_prev) / dt``.
+  (``tau = kv/kp = 0.1 s``). A healthy joint's reference moves by the command as the
+  limits and the lag pass it: ``x = (clip(q*_prev + qd dt) - q*_prev) / dt`` against
+  ``y = (q* - q*_prev) / dt``.
   Reconstructing the reference from the measured state, rather than simulating the servo
   from the commands, keeps the joints' inertial coupling out of the residual: an aggressive
   plan (an RTI MPC's commands flipping sign each step) makes every joint's velocity deviate
@@ -47,6 +48,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from decentral.actuation import ActuatorState, actuate
 from decentral.robot import LIMITS
 from decentral.task import CONTROL_DT
 
@@ -132,16 +134,27 @@ class HealthMonitor:
         self.steps += 1
         reference = np.asarray(arm_q, dtype=float) + self.tau * np.asarray(arm_qd, dtype=float)
         if command is None:
-            self._base_model = np.array(base_vel, dtype=float)
+            base = np.array(base_vel, dtype=float)
+            still = np.zeros(len(reference))
+            self._model = ActuatorState(base, still, base, still, reference)
             self._reference = reference
             return False
         command = np.asarray(command, dtype=float)
-        base = LIMITS.clip_base(command[BASE], self._base_model, self.dt)
-        self._base_model = base
+        # the healthy actuators, their arm reference moved from the reconstructed one
+        previous = self._reference
+        self._model = actuate(
+            LIMITS,
+            self._model._replace(arm_reference=previous),
+            command[BASE],
+            command[ARM],
+            None,
+            None,
+            self.dt,
+        )
+        base = self._model.base
         # the arm: how far the servo reference should have moved (integrated as the world
         # does, within the joint range) and how far it did
-        previous = self._reference
-        arm = (LIMITS.integrate_arm(previous, command[ARM], self.dt) - previous) / self.dt
+        arm = (self._model.arm_reference - previous) / self.dt
         moved = (reference - previous) / self.dt
         self._reference = reference
         expected = np.concatenate([base, arm])

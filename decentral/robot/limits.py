@@ -1,12 +1,22 @@
 """Every command limit, written once for numpy and torch arrays alike.
 
-Base: unicycle ``(v, omega)`` within the Husky's velocity box, then rate-limited by its
-acceleration box. Arm: seven joint velocities within the Panda URDF's velocity limits,
-integrated into a joint reference that never leaves the URDF's position range::
+Base: unicycle ``u = (v, omega)`` within the Husky's velocity box and its wheel-speed
+budget, then rate-limited by its acceleration box. Each side's wheels run at
+``v -+ omega B/2`` (``B`` the effective track), at most ``w_max``, so forward speed and yaw
+rate share one budget ``|v| + |omega| B/2 <= w_max``. Arm: seven joint velocities within
+the Panda's velocity and acceleration limits, integrated into a joint reference that never
+leaves the URDF's position range::
 
-    v_k   = clip(clip(v_cmd, -v_max, v_max), v_{k-1} - a_max dt, v_{k-1} + a_max dt)
-    qd_k  = clip(qd_cmd, -qd_max, qd_max)
+    u'    = s clip(u_cmd, -u_max, u_max),     s = min(1, w_max / (|v| + |omega| B/2))
+    u_k   = clip(u', u_{k-1} - a_max dt, u_{k-1} + a_max dt)   (then pulled back towards
+            u_{k-1} if that step left the budget: it keeps both the budget and the ramp)
+    qd_k  = clip(clip(qd_cmd, -qd_max, qd_max), qd_{k-1} - qdd_max dt, qd_{k-1} + qdd_max dt)
     q*_k  = clip(q*_{k-1} + qd_k dt, q_lower, q_upper)
+
+The scale ``s`` keeps the turn's radius ``v / omega``, as Clearpath's controller does. The
+first-order actuator lag (:meth:`Limits.lag`, time constants ``base_time_constant`` and
+``arm_time_constant``) acts after the limits; being a convex mix of the last output and a
+limited command, it never leaves them.
 
 The methods take numpy arrays of any batch shape; :meth:`Limits.to_torch` gives the same
 limits as torch tensors, so the batched training model applies the very same functions.
@@ -15,6 +25,7 @@ limits as torch tensors, so the batched training model applies the very same fun
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,18 +63,68 @@ class Limits:
     arm_lower: np.ndarray = field(default_factory=lambda: _arm(0))
     arm_upper: np.ndarray = field(default_factory=lambda: _arm(1))
     arm_velocity: np.ndarray = field(default_factory=lambda: _arm(2))
+    #: joint accelerations [rad/s^2] (Franka datasheet)
+    arm_acceleration: np.ndarray = field(
+        default_factory=lambda: spec.ARM_ACCELERATION_LIMITS.copy()
+    )
     #: joint torques [N m]: enforced by the simulators' actuators, reported per episode
     arm_torque: np.ndarray = field(default_factory=lambda: arm_effort_limits().copy())
+    #: each side's wheel speed [m/s] and the effective track [m] it is shared through
+    wheel_speed: float = spec.BASE_LIMITS.max_wheel_speed
+    effective_track: float = spec.BASE_LIMITS.effective_track
+    #: first-order actuator lag [s] (0: none)
+    base_time_constant: float = spec.BASE_TIME_CONSTANT
+    arm_time_constant: float = spec.ARM_TIME_CONSTANT
+
+    def wheel_load(self, base: Any) -> Any:
+        """The faster side's wheel speed ``|v| + |omega| B/2`` [m/s] of ``(v, omega)``."""
+        xp = array_module(base)
+        return xp.abs(base[..., 0]) + xp.abs(base[..., 1]) * (self.effective_track / 2)
 
     def clip_base(self, command: Any, previous: Any, dt: float) -> Any:
-        """``(v, omega)`` within the velocity box, then within ``a_max dt`` of ``previous``."""
-        step = self.base_acceleration * dt
+        """``(v, omega)`` within the velocity box and the wheel budget, then within
+        ``a_max dt`` of ``previous`` (which must be within both)."""
+        xp = array_module(command)
         boxed = clamp(command, -self.base_velocity, self.base_velocity)
-        return clamp(boxed, previous - step, previous + step)
+        load = self.wheel_load(boxed)
+        scale = self.wheel_speed / xp.maximum(load, self.wheel_speed + 0.0 * load)
+        step = self.base_acceleration * dt
+        stepped = clamp(boxed * scale[..., None], previous - step, previous + step)
+        return self._into_budget(stepped, previous)
+
+    def _into_budget(self, command: Any, previous: Any) -> Any:
+        """``previous + t (command - previous)`` with the largest ``t`` in [0, 1] inside the
+        budget: each of its four faces ``+-v +- omega B/2 <= w_max`` bounds ``t``."""
+        xp = array_module(command)
+        half = self.effective_track / 2
+        delta = command - previous
+        t = xp.ones_like(command[..., 0])
+        for sv in (1.0, -1.0):
+            for sw in (1.0, -1.0):
+                start = sv * previous[..., 0] + sw * half * previous[..., 1]
+                rise = sv * delta[..., 0] + sw * half * delta[..., 1]
+                room = xp.maximum(self.wheel_speed - start, 0.0 * start)
+                bound = room / xp.where(rise > 0, rise, 1.0 + 0.0 * rise)
+                t = xp.where(rise > 0, xp.minimum(t, bound), t)
+        return previous + t[..., None] * delta
 
     def clip_arm_velocity(self, command: Any) -> Any:
         """A new array: ``command`` within the joint velocity limits."""
         return clamp(command, -self.arm_velocity, self.arm_velocity)
+
+    def clip_arm(self, command: Any, previous: Any, dt: float) -> Any:
+        """Joint velocities within their limits, then within ``qdd_max dt`` of ``previous``."""
+        step = self.arm_acceleration * dt
+        return clamp(self.clip_arm_velocity(command), previous - step, previous + step)
+
+    @staticmethod
+    def lag(target: Any, previous: Any, time_constant: Any, dt: float) -> Any:
+        """One step of the first-order lag ``tau y' = u - y`` for a command ``u`` held over
+        ``dt`` (exact): ``y_k = y_{k-1} + (1 - exp(-dt / tau)) (u_k - y_{k-1})``."""
+        tau = float(time_constant)
+        if tau <= 0.0:
+            return target
+        return previous + (1.0 - math.exp(-dt / tau)) * (target - previous)
 
     def clip_arm_position(self, q: Any) -> Any:
         return clamp(q, self.arm_lower, self.arm_upper)
@@ -71,6 +132,10 @@ class Limits:
     def integrate_arm(self, reference: Any, velocity: Any, dt: float) -> Any:
         """The next joint reference ``clip_arm_position(reference + velocity * dt)``."""
         return self.clip_arm_position(reference + velocity * dt)
+
+    def without_lag(self) -> Limits:
+        """The same limits with an instantaneous actuator response (no lag)."""
+        return dataclasses.replace(self, base_time_constant=0.0, arm_time_constant=0.0)
 
     def to_torch(self, dtype: Any = None) -> Limits:
         """The same limits as torch tensors (for batched models)."""

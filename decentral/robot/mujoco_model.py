@@ -8,7 +8,13 @@ What MuJoCo adds on top of the description (and why):
   and a lateral velocity servo held at zero (the wheels' no-slip condition) -- all in the
   base frame, so the base cannot slide sideways between control steps;
 * arm position servos (menagerie-like gains, rotor armature) on gravity-compensated links,
-  as the Panda's own controller does: the arm holds its pose when not commanded;
+  as the Panda's own controller does: the arm holds its pose when not commanded. Each
+  servo's reference is its actuator's *activation*, and ``ctrl`` is the reference's rate
+  (:func:`arm_reference_rate`): the reference ramps from one control step's joint reference
+  to the next, as the Panda's 1 kHz joint-velocity interface integrates a held velocity
+  command. A reference stepping once per control step would kick the stiff servos into
+  their torque limits (the wrist's 12 N m) at every command change. The joints' torques
+  stay within the URDF's effort limits (MuJoCo's ``actuatorfrcrange`` from the URDF);
 * no contacts by default (arm self-collision off, the base is planar), a floor for
   rendering, and a mocap target marker.
 """
@@ -66,9 +72,14 @@ def add_arm(spec_: mujoco.MjSpec) -> None:
         actuator = spec_.add_actuator(
             name=ARM_ACTUATORS[i], trntype=mujoco.mjtTrn.mjTRN_JOINT, target=joint_name
         )
-        actuator.set_to_position(kp=_ARM_KP[i], kv=_ARM_KV[i])
-        actuator.ctrllimited = True
-        actuator.ctrlrange = [LIMITS.arm_lower[i], LIMITS.arm_upper[i]]
+        # force = kp (reference - q) - kv q', the reference integrating ctrl
+        actuator.dyntype = mujoco.mjtDyn.mjDYN_INTEGRATOR
+        actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        actuator.gainprm[0] = _ARM_KP[i]
+        actuator.biasprm[:3] = [0.0, -_ARM_KP[i], -_ARM_KV[i]]
+        actuator.actlimited = True
+        actuator.actrange = [LIMITS.arm_lower[i], LIMITS.arm_upper[i]]
     for body in spec_.bodies:
         if body.name.startswith("panda_"):
             body.gravcomp = 1.0
@@ -156,10 +167,24 @@ def _indices() -> dict[str, np.ndarray]:
         "base_qvel": adr(spec.BASE_JOINTS, model.joint, "dofadr"),
         "base_ctrl": np.array([model.actuator(n).id for n in BASE_ACTUATORS]),
         "arm_ctrl": np.array([model.actuator(n).id for n in ARM_ACTUATORS]),
+        "arm_act": arm_activations(model),
         "ee_site": np.array([model.site(EE_SITE).id]),
         "base_site": np.array([model.site(BASE_SITE).id]),
         "target_mocap": np.array([model.body(TARGET_BODY).mocapid[0]]),
     }
+
+
+def arm_activations(model: mujoco.MjModel) -> np.ndarray:
+    """Addresses in ``data.act`` of the arm servos' references."""
+    return np.array([model.actuator_actadr[model.actuator(n).id] for n in ARM_ACTUATORS])
+
+
+def arm_reference_rate(
+    reference: np.ndarray, data: mujoco.MjData, act: np.ndarray, control_dt: float
+) -> np.ndarray:
+    """The ``ctrl`` that ramps the servo references (``data.act[act]``) linearly to
+    ``reference`` over one control period."""
+    return (reference - data.act[act]) / control_dt
 
 
 def index(name: str) -> np.ndarray:
@@ -182,5 +207,5 @@ def set_configuration(
     mujoco.mj_resetData(model, data)
     data.qpos[index("base_qpos")] = base_pose
     data.qpos[index("arm_qpos")] = arm_q
-    data.ctrl[index("arm_ctrl")] = arm_q
+    data.act[index("arm_act")] = arm_q
     mujoco.mj_forward(model, data)

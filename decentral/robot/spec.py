@@ -46,6 +46,13 @@ class BaseLimits:
     max_angular_velocity: float = 2.0  # rad/s
     max_linear_acceleration: float = 3.0  # m/s^2
     max_angular_acceleration: float = 6.0  # rad/s^2
+    #: each side's wheels: forward speed and yaw rate share this budget through the track
+    max_wheel_speed: float = 1.0  # m/s
+    #: the skid-steer's effective track B_eff [m]: wider than the geometric TRACK because the
+    #: wheels scrub sideways in a turn; measured on the wheeled world so that the achieved
+    #: yaw rate meets the command in steady state (docs/simulators.md; the A200's published
+    #: effective track is 0.555 m)
+    effective_track: float = 0.76
 
     @property
     def velocity(self) -> np.ndarray:
@@ -57,3 +64,12 @@ class BaseLimits:
 
 
 BASE_LIMITS = BaseLimits()
+
+#: Panda joint acceleration limits [rad/s^2] (Franka's FCI datasheet; not in the URDF)
+ARM_ACCELERATION_LIMITS = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+
+# --- Actuator lag: first-order time constants [s] (docs/simulators.md gives the reasons) --
+#: the Husky's drive: its wheel-velocity loop behind the acceleration ramp
+BASE_TIME_CONSTANT = 0.05
+#: the Panda's joint velocity interface (1 kHz joint impedance loops)
+ARM_TIME_CONSTANT = 0.02

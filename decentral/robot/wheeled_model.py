@@ -34,6 +34,7 @@ import numpy as np
 from decentral.robot import mujoco_model as mjm
 from decentral.robot import spec
 from decentral.robot.description import composed_urdf
+from decentral.robot.limits import LIMITS
 
 FREE_JOINT = "base_free"
 WHEELS = ("front_left_wheel", "front_right_wheel", "rear_left_wheel", "rear_right_wheel")
@@ -43,11 +44,12 @@ WHEEL_JOINTS = tuple(f"{w}_joint" for w in WHEELS)
 WHEEL_ACTUATORS = tuple(f"{w}_motor" for w in WHEELS)
 WHEEL_GEOMS = tuple(f"{w}_tread" for w in WHEELS)
 
-#: Panda datasheet joint torque limits [N m], as the arm actuators' force ranges
-ARM_TORQUE_LIMIT = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
+#: Panda datasheet joint torque limits [N m] (read from its URDF), as the arm actuators'
+#: force ranges
+ARM_TORQUE_LIMIT = LIMITS.arm_torque
 
 #: Husky A200 wheel speed limit per side [m/s]
-WHEEL_SPEED_LIMIT = 1.0
+WHEEL_SPEED_LIMIT = spec.BASE_LIMITS.max_wheel_speed
 
 
 @dataclass(frozen=True)
@@ -213,6 +215,7 @@ class Indices:
     arm_qpos: np.ndarray
     arm_qvel: np.ndarray
     arm_ctrl: np.ndarray
+    arm_act: np.ndarray
     wheel_qvel: np.ndarray
     wheel_ctrl: np.ndarray
     wheel_act: np.ndarray
@@ -233,6 +236,7 @@ def indices(model: mujoco.MjModel) -> Indices:
         arm_qpos=ids(model.joint, spec.ARM_JOINTS, "qposadr"),
         arm_qvel=ids(model.joint, spec.ARM_JOINTS, "dofadr"),
         arm_ctrl=ids(model.actuator, mjm.ARM_ACTUATORS),
+        arm_act=mjm.arm_activations(model),
         wheel_qvel=ids(model.joint, WHEEL_JOINTS, "dofadr"),
         wheel_ctrl=ids(model.actuator, WHEEL_ACTUATORS),
         wheel_act=np.array([model.actuator_actadr[model.actuator(n).id] for n in WHEEL_ACTUATORS]),
@@ -262,7 +266,7 @@ def set_configuration(
     x, y, yaw = (float(v) for v in base_pose)
     data.qpos[idx.free_qpos : idx.free_qpos + 7] = [x, y, height, *yaw_quaternion(yaw)]
     data.qpos[idx.arm_qpos] = arm_q
-    data.ctrl[idx.arm_ctrl] = arm_q
+    data.act[idx.arm_act] = arm_q
     mujoco.mj_forward(model, data)
 
 

@@ -3,8 +3,8 @@
 The base's three actuators are velocity servos at a site on ``base_link``, in the base
 frame: forward speed ``v``, yaw rate ``omega``, and a lateral speed held at 0 (the wheels'
 no-slip condition). The arm's position servos track the joint reference on
-gravity-compensated links. Each control step runs ``control_dt / PHYSICS_DT`` physics steps
-in one ``mj_step`` call.
+gravity-compensated links, the reference ramping over each control period. Each control
+step runs ``control_dt / PHYSICS_DT`` physics steps in one ``mj_step`` call.
 
 The no-slip servo acts at the start of each 5 ms physics step, so a turning base creeps
 sideways by ``v * omega * dt / 2`` (at most 0.5 % of the distance travelled, at full speed
@@ -44,6 +44,7 @@ class KinematicMuJoCo(Simulator):
         self._arm_qpos = mjm.span("arm_qpos")
         self._arm_qvel = mjm.span("arm_qvel")
         self._arm_ctrl = mjm.span("arm_ctrl")
+        self._arm_act = mjm.span("arm_act")
         self._base_ctrl_v, self._base_ctrl_y, self._base_ctrl_w = mjm.index("base_ctrl").tolist()
         self._ee_site = int(mjm.index("ee_site")[0])
         self._target_mocap = int(mjm.index("target_mocap")[0])
@@ -65,7 +66,9 @@ class KinematicMuJoCo(Simulator):
         ctrl = self.data.ctrl
         v, omega = actuation.base.tolist()
         ctrl[self._base_ctrl_v], ctrl[self._base_ctrl_y], ctrl[self._base_ctrl_w] = v, 0.0, omega
-        ctrl[self._arm_ctrl] = actuation.arm_reference
+        ctrl[self._arm_ctrl] = mjm.arm_reference_rate(
+            actuation.arm_reference, self.data, self._arm_act, self.control_dt
+        )
         bodies = [self.model.body(name).id for name, _ in forces]
         for body, (_, force) in zip(bodies, forces, strict=True):
             self.data.xfrc_applied[body, :3] += force

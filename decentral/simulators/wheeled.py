@@ -34,6 +34,7 @@ import numpy as np
 
 from decentral.errors import SimulationError
 from decentral.robot import LIMITS, spec
+from decentral.robot import mujoco_model as mjm
 from decentral.robot import wheeled_model as wm
 from decentral.simulators.base import (
     ARM_TORQUE,
@@ -45,7 +46,7 @@ from decentral.simulators.base import (
 )
 
 #: effective track width [m] of the command mapping (measured, see docs/simulators.md)
-EFFECTIVE_TRACK = 0.76
+EFFECTIVE_TRACK = spec.BASE_LIMITS.effective_track
 #: the largest roll or pitch [rad] before the robot counts as flipped
 MAX_TILT = math.radians(45.0)
 #: the longest a wheel may be off the ground [s]
@@ -147,7 +148,9 @@ class WheeledMuJoCo(Simulator):
         wheel_rate = np.where(self._left_wheels, left, right) / spec.WHEEL_RADIUS
         ramp = (wheel_rate - self.data.act[self.idx.wheel_act]) / self.control_dt
         ctrl[self.idx.wheel_ctrl] = ramp
-        ctrl[self.idx.arm_ctrl] = actuation.arm_reference
+        ctrl[self.idx.arm_ctrl] = mjm.arm_reference_rate(
+            actuation.arm_reference, self.data, self.idx.arm_act, self.control_dt
+        )
         bodies = [self.model.body(name).id for name, _ in forces]
         for body, (_, force) in zip(bodies, forces, strict=True):
             self.data.xfrc_applied[body, :3] += force
