@@ -126,13 +126,96 @@ def test_time_limit_counts_late_solves_as_failures():
     assert result.controller_stats["fallbacks_sum"] == 10
 
 
-def test_commands_respect_limits(centralized):
-    result = run_episode(centralized, TARGETS["p3"], "nominal", duration=3.0)
-    base = result.trace.commands["base"]
-    base = base[np.all(np.isfinite(base), axis=1)]
+@pytest.mark.parametrize("pair", [False, True])
+def test_commands_respect_limits(centralized, decentralized, pair):
+    """What the MPCs send is within every limit the actuation pipeline enforces: the base's
+    velocity box, wheel budget and acceleration, the arm's velocity and acceleration."""
+    team = decentralized if pair else centralized
+    result = run_episode(team, TARGETS["p3"], "nominal", duration=3.0)
+    base, arm = result.trace.commands["base"], result.trace.commands["arm"]
+    sent = np.all(np.isfinite(base), axis=1)
+    base, arm = base[sent], arm[sent]
     assert np.all(np.abs(base) <= LIMITS.base_velocity + 1e-9)
+    assert np.all(LIMITS.wheel_load(base) <= LIMITS.wheel_speed + 1e-9)
+    assert np.max(LIMITS.wheel_load(base)) > 0.99 * LIMITS.wheel_speed  # p3 is far: at speed
     steps = np.abs(np.diff(np.vstack([np.zeros(2), base]), axis=0))
     assert np.all(steps <= LIMITS.base_acceleration * 0.05 + 1e-9)
+    assert np.all(np.abs(arm) <= LIMITS.arm_velocity + 1e-9)
+    steps = np.abs(np.diff(np.vstack([np.zeros(7), arm]), axis=0))
+    assert np.all(steps <= LIMITS.arm_acceleration * 0.05 + 1e-9)
+
+
+@pytest.mark.parametrize("pair", [False, True])
+def test_plans_respect_the_acceleration_and_wheel_limits(pair):
+    """Every stage of every plan: each command's change within ``a_max h`` (the first within
+    ``a_max Δt`` of the command sent before), the base within its wheel budget -- up to the
+    QP's tolerance (OSQP, eps 1e-4)."""
+    controllers = decentralized_mpc() if pair else [CentralizedMPC()]
+    worst = {"rate": 0.0, "wheel": 0.0}
+    for controller in controllers:
+        act = controller.act
+
+        def checked(obs, controller=controller, act=act):
+            before = controller.u_last.copy()
+            out = act(obs)
+            u = controller.predicted()[0]
+            agents = controller.agents
+            accel = np.concatenate(
+                [LIMITS.base_acceleration] * ("base" in agents)
+                + [LIMITS.arm_acceleration] * ("arm" in agents)
+            )
+            change = np.abs(np.diff(np.vstack([before, u]), axis=0))
+            limit = np.vstack(
+                [accel * controller.control_dt, np.tile(accel * controller.step, (len(u) - 1, 1))]
+            )
+            worst["rate"] = max(worst["rate"], float(np.max(change - limit)))
+            if "base" in agents:
+                excess = LIMITS.wheel_load(u[:, :2]) - LIMITS.wheel_speed
+                worst["wheel"] = max(worst["wheel"], float(np.max(excess)))
+            return out
+
+        controller.act = checked
+    result = run_episode(Team(controllers), TARGETS["p3"], "nominal", duration=2.0)
+    assert result.status == "ok", result.reason
+    assert worst["rate"] <= 2e-3 and worst["wheel"] <= 2e-3, worst
+
+
+def test_problems_bound_accelerations_and_the_wheel_budget():
+    whole = problems.whole_body_problem(Weights(), horizon=3, step=0.1)
+    accel = np.concatenate([LIMITS.base_acceleration, LIMITS.arm_acceleration])
+    assert list(whole.rate_index) == list(range(9))
+    np.testing.assert_array_equal(whole.rate_limit, accel * 0.1)
+    rows, lower, upper = whole.u_rows
+    u = np.array([0.5, 1.0, *np.zeros(7)])  # one side at 0.5 + 0.38 = 0.88 m/s
+    assert np.max(np.abs(rows @ u)) == pytest.approx(LIMITS.wheel_load(u[:2]))
+    np.testing.assert_array_equal(upper, [LIMITS.wheel_speed] * 2)
+    np.testing.assert_array_equal(lower, -upper)
+    arm = problems.arm_reach_problem(Weights(), horizon=3, step=0.1)
+    np.testing.assert_array_equal(arm.rate_limit, LIMITS.arm_acceleration * 0.1)
+    assert arm.u_rows is None
+    base = problems.base_lever_problem(Weights(), horizon=3, step=0.1)
+    np.testing.assert_array_equal(base.rate_limit, LIMITS.base_acceleration * 0.1)
+    assert base.u_rows[0].shape == (2, 2)
+
+
+@pytest.mark.parametrize("arm_alone", [False, True])
+def test_a_joint_that_cannot_stop_inside_its_bound_does_not_fail_the_solve(arm_alone):
+    """Joint 2 moving at 1.6 rad/s towards its lower bound, 0.15 rad away: with 7.5 rad/s^2
+    it needs 0.17 rad to stop, so the joint bound gives way to the braking path (and only
+    as far as it must); the solve succeeds and the arm brakes as hard as it may."""
+    controller = ArmMPC() if arm_alone else CentralizedMPC()
+    controller.reset(Task(np.array([1.0, 0.5, 0.6]), 0.05, 5.0))
+    arm = spec.ARM_HOME.copy()
+    arm[1] = LIMITS.arm_lower[1] + 0.15
+    u_last = np.zeros(controller.nu)
+    u_last[controller.nu - 7 + 1] = -1.6
+    controller.u_last = u_last
+    out = controller.act(_obs(controller, _signals((1.0, 0.5, 0.6), arm=arm)))
+    assert controller.status()["solver_failures"] == 0
+    assert out["arm"][1] == pytest.approx(-1.6 + LIMITS.arm_acceleration[1] * 0.05, abs=1e-3)
+    q = controller.predicted()[1][:, controller.nx - 7 + 1]
+    assert np.min(q) < LIMITS.arm_lower[1] + problems.JOINT_MARGIN  # gave way
+    assert np.min(q) >= arm[1] - 1.6**2 / (2 * LIMITS.arm_acceleration[1]) - 0.02
 
 
 def test_centralized_command_is_within_bounds_on_one_step():
@@ -144,7 +227,9 @@ def test_centralized_command_is_within_bounds_on_one_step():
         u = np.concatenate([out["base"], out["arm"]])
         assert np.all(np.abs(u[:2]) <= LIMITS.base_velocity + 1e-12)
         assert np.all(np.abs(u[:2] - previous[:2]) <= LIMITS.base_acceleration * 0.05 + 1e-12)
+        assert LIMITS.wheel_load(u[:2]) <= LIMITS.wheel_speed + 1e-12
         assert np.all(np.abs(u[2:]) <= LIMITS.arm_velocity + 1e-12)
+        assert np.all(np.abs(u[2:] - previous[2:]) <= LIMITS.arm_acceleration * 0.05 + 1e-12)
         previous = u
 
 

@@ -8,8 +8,9 @@ Each control step (period ``Δt``, 20 Hz by default) the controller
    stage held -- or, before the first solve, a standstill at ``x0`` under the last command;
    the dual variables of the last successful solve are kept;
 3. solves the OCP (:class:`~decentral.controllers.mpc.ocp.MultipleShootingOCP`) and applies the
-   plan's first command, clipped to the velocity box and, for the base, to the acceleration
-   limits (``LIMITS.clip_base``).
+   plan's first command, clipped to the limits the world enforces -- the base's velocity box,
+   wheel budget and acceleration (``LIMITS.clip_base``), the arm's velocity and acceleration
+   (``LIMITS.clip_arm``) -- which the plan itself respects up to the QP's tolerance.
 
 A solve fails when the solver reports no success, returns non-finite values, raises, takes
 longer than ``time_limit``, or its step is in ``fail_at`` (fault injection for tests). A failure
@@ -364,6 +365,7 @@ class CentralizedMPC(RecedingHorizonMPC):
     def _limit(self, u):
         u = super()._limit(u)
         u[:2] = LIMITS.clip_base(u[:2], self.u_last[:2], self.control_dt)
+        u[2:] = LIMITS.clip_arm(u[2:], self.u_last[2:], self.control_dt)
         return u
 
 
@@ -387,7 +389,7 @@ class BaseMPC(RecedingHorizonMPC):
         return {"base": u.copy()}
 
     def _first_rate_limit(self, control_dt):
-        return problems.command_change_limit(control_dt, arm_joints=0)
+        return problems.command_change_limit(control_dt, arm=False)
 
     def _limit(self, u):
         return LIMITS.clip_base(super()._limit(u), self.u_last, self.control_dt)
@@ -422,7 +424,10 @@ class HeightArmMPC(RecedingHorizonMPC):
         return {"arm": u.copy()}
 
     def _first_rate_limit(self, control_dt):
-        return np.full(len(self.ocp.rate_index), np.inf)  # no acceleration limit on the arm
+        return problems.command_change_limit(control_dt, base=False)
+
+    def _limit(self, u):
+        return LIMITS.clip_arm(super()._limit(u), self.u_last, self.control_dt)
 
 
 class ArmMPC(HeightArmMPC):

@@ -6,6 +6,7 @@ Over ``N`` stages, with parameters ``p`` (target, biases, ... -- set each contro
     s.t. x_{k+1} = f(x_k, u_k),       x_0 = observed,
          u_lo <= u_k <= u_hi,         x_lo <= x_k <= x_hi   (k >= 1),
          |du_k| <= rate_limit,        du_k = u_k[rate] - u_{k-1}[rate],  u_{-1} = last command
+         lo_C <= C u_k <= hi_C        (u_rows: e.g. the base's wheel-speed budget)
 
 The cost is a sum of squared residuals, so its Gauss-Newton Hessian ``2 J^T J`` (plus
 ``1e-8 I``) is positive semidefinite and every real-time-iteration QP is convex.
@@ -14,7 +15,8 @@ Stage-wise form, for structure-exploiting solvers: each stage's state is
 ``z_k = (x_k, u_{k-1}[rate])`` -- the model state and the previous value of the commands whose
 rate is costed or limited -- so every cost term and constraint couples one stage only. The
 decision vector is ``w = (z_0, u_0, z_1, u_1, ..., z_N)``, ``z_0`` fixed by its bounds, and the
-constraints of each stage are ``[z_{k+1} - F(z_k, u_k) = 0, |u_k[rate] - u_prev_k| <= limit]``
+constraints of each stage are ``[z_{k+1} - F(z_k, u_k) = 0, |u_k[rate] - u_prev_k| <= limit,
+C u_k]``
 with ``F(z, u) = (f(x, u), u[rate])``. The first command lasts one control step, later ones
 one stage, so the first rate limit is set apart (:meth:`MultipleShootingOCP.set_first_rate_limit`).
 
@@ -59,6 +61,13 @@ class OCPProblem:
     x_bounds: tuple[np.ndarray, np.ndarray]  # (lower, upper) per state, k >= 1
     rate_index: Sequence[int]  # commands whose rate is costed or limited
     rate_limit: np.ndarray  # per rate command, |du| bound per stage (inf: costed only)
+    #: ``(C, lower, upper)``: linear rows ``lower <= C u_k <= upper`` on every stage's
+    #: commands (the wheel-speed budget); None: none
+    u_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    #: ``(states, commands, step)``: states the model integrates, ``x[s]+ = x[s] + step u[c]``
+    #: (the joints), with their rate-limited commands: their bounds give way to the braking
+    #: path when the measured state cannot stop inside them (:meth:`MultipleShootingOCP.solve`)
+    integrated: tuple[Sequence[int], Sequence[int], float] | None = None
 
 
 @dataclass(frozen=True)
@@ -104,6 +113,11 @@ class MultipleShootingOCP:
         rate_limit = np.asarray(problem.rate_limit, dtype=float)
         lin = np.flatnonzero(np.isfinite(rate_limit))  # rate rows that are constraints
         self._lin = lin
+        if problem.u_rows is None:
+            rows, rows_lo, rows_hi = np.zeros((0, nu)), np.zeros(0), np.zeros(0)
+        else:
+            rows, rows_lo, rows_hi = (np.asarray(a, dtype=float) for a in problem.u_rows)
+        self.u_rows = (rows, rows_lo, rows_hi)
         z_lb = np.concatenate([x_bounds[0], np.asarray(u_bounds[0])[self.rate_index]])
         z_ub = np.concatenate([x_bounds[1], np.asarray(u_bounds[1])[self.rate_index]])
         w, lbw, ubw, g, lbg, ubg, residuals = [], [], [], [], [], [], []
@@ -125,6 +139,10 @@ class MultipleShootingOCP:
                 g.append(du[lin.tolist()])
                 lbg.append(-rate_limit[lin])
                 ubg.append(rate_limit[lin])
+            if len(rows):
+                g.append(ca.mtimes(ca.DM(rows), u))
+                lbg.append(rows_lo)
+                ubg.append(rows_hi)
             residuals.append(problem.stage(x, u, du, p))
         w.append(zs[-1])
         lbw.append(z_lb)
@@ -134,19 +152,33 @@ class MultipleShootingOCP:
         self.nw = self.w.numel()
         self.lbw, self.ubw = np.concatenate(lbw), np.concatenate(ubw)
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
+        self._braking = None
+        self._first_limit: np.ndarray | None = None
+        if problem.integrated is not None:
+            states, commands, step = problem.integrated
+            where = [self.rate_index.index(c) for c in commands]  # KeyError: not rate-limited
+            stride = nz + nu
+            self._braking = (
+                np.asarray(states, dtype=int),  # the states in z0
+                np.asarray([nx + i for i in where]),  # their commands' u_prev in z0
+                (np.arange(1, horizon + 1)[:, None] * stride + np.asarray(states)).ravel(),
+                np.asarray(where),  # their rows in the rate limits
+                rate_limit[where],
+                float(step),
+            )
         r = ca.vertcat(*residuals)
         gv = ca.vertcat(*g)
         self.ng = gv.numel()
         self.cost = ca.Function("cost", [self.w, p], [ca.sumsqr(r)])
         if solvers.is_rti(self.solver):
-            self._build_qp(r, gv, p, options, int(lin.size))
+            self._build_qp(r, gv, p, options, int(lin.size) + len(rows))
         else:
             self._build_nlp(r, gv, p, options)
         self.lam_g = np.zeros(self.ng)
         self.lam_w = np.zeros(self.nw)
 
     def _build_qp(
-        self, r: ca.SX, gv: ca.SX, p: ca.SX, options: SolverOptions, n_rate_rows: int
+        self, r: ca.SX, gv: ca.SX, p: ca.SX, options: SolverOptions, n_stage_rows: int
     ) -> None:
         """The Gauss-Newton QP data ``(H, g, A, c)`` at ``w`` and the QP solver."""
         jac_r = ca.jacobian(r, self.w)
@@ -156,7 +188,7 @@ class MultipleShootingOCP:
         self.qp_data = ca.Function("qp_data", [self.w, p], [hess, grad, jac_g, gv])
         plugin = solvers.qp_plugin(self.solver)
         plugin_options = solvers.qp_options(
-            plugin, self.N, self.nz, self.nu, n_rate_rows, options.overrides
+            plugin, self.N, self.nz, self.nu, n_stage_rows, options.overrides
         )
         sparsity = {"h": hess.sparsity(), "a": jac_g.sparsity()}
         self.qp = ca.conic("mpc_qp", plugin, sparsity, plugin_options)
@@ -201,9 +233,28 @@ class MultipleShootingOCP:
     def set_first_rate_limit(self, limit: np.ndarray) -> None:
         """Bound of ``|u_0 - u_prev|`` per rate command (the first command lasts one control
         step, later ones one MPC step)."""
+        self._first_limit = np.asarray(limit, dtype=float).copy()
         if self._first_rows:
-            limit = np.asarray(limit, dtype=float)[self._lin]
+            limit = self._first_limit[self._lin]
             self.lbg[self._first_rows], self.ubg[self._first_rows] = -limit, limit
+
+    def _give_way(self, z0: np.ndarray, lbw: np.ndarray, ubw: np.ndarray) -> None:
+        """Widen the integrated states' bounds (in place) to the braking path from ``z0``: its
+        commands brought towards 0 as fast as their rate limits allow, ``|u_k| = max(|u_prev|
+        - Δ_0 - ... - Δ_k, 0)``. With acceleration limits a joint moving towards its bound may
+        no longer stop inside it (the actuators' lag carries it further than the plan said);
+        the bounds then give way just enough that braking is feasible, and the QP never
+        becomes infeasible. Far from the bounds this changes nothing."""
+        if self._braking is None:
+            return
+        states, prev_at, state_at, rows, limit, step = self._braking
+        u_prev = z0[prev_at]
+        first = limit if self._first_limit is None else self._first_limit[rows]
+        change = np.cumsum(np.vstack([first, np.tile(limit, (self.N - 1, 1))]), axis=0)
+        speed = np.maximum(np.abs(u_prev) - change, 0.0) * np.sign(u_prev)
+        path = (z0[states] + step * np.cumsum(speed, axis=0)).ravel()
+        lbw[state_at] = np.minimum(lbw[state_at], path)
+        ubw[state_at] = np.maximum(ubw[state_at], path)
 
     def set_command_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
         """Replace the command box ``u_lo <= u_k <= u_hi`` of every stage (and the bounds of
@@ -238,6 +289,7 @@ class MultipleShootingOCP:
         preparation :meth:`prepare` made on this ``w0`` (any ``z0``), else prepare first."""
         lbw, ubw = self.lbw.copy(), self.ubw.copy()
         lbw[: self.nz] = ubw[: self.nz] = w0[: self.nz]
+        self._give_way(w0[: self.nz], lbw, ubw)
         if solvers.is_rti(self.solver):
             return self._solve_rti(w0, p, lbw, ubw)
         return self._solve_nlp(w0, p, lbw, ubw)

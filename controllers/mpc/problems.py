@@ -31,8 +31,12 @@ weights ``w`` (:class:`Weights`, applied as square roots), ``b`` an observed-min
   stage ``(√w_p (z(q) + b_z - z*), √w_lever (p_xy,local(q) - reach), √w_u q̇, √w_Δ du,
   √w_q (q - q_home))``, terminal the same without the command terms, ``w_p + w_N`` on ``z``.
 
-Bounds: the velocity box (URDF / Husky limits), the joints ``JOINT_MARGIN`` inside their URDF
-range, and the base acceleration ``|du| <= a_max h`` (:func:`command_change_limit`).
+Bounds (``decentral.robot.LIMITS``, what the world's actuation pipeline enforces): the velocity
+box (URDF / Husky limits), the joints ``JOINT_MARGIN`` inside their URDF range, every command's
+change per stage ``|du| <= a_max h`` -- the base's acceleration box and the Panda's joint
+accelerations (:func:`command_change_limit`) -- and the Husky's wheel-speed budget
+``|v| + |ω| B/2 <= w_max`` as the stage rows ``-w_max <= v ± ω B/2 <= w_max``
+(:func:`wheel_rows`, the budget's four faces).
 Each ``*_parameters`` function computes ``(x0, p)`` of its problem from the observed signals.
 """
 
@@ -118,10 +122,25 @@ class Weights:
     lever: float = 10.0  # arm agent: horizontal reach kept where the base saw it
 
 
-def command_change_limit(dt: float, arm_joints: int = 7) -> np.ndarray:
-    """Largest change of ``(v, ω, q̇_1..arm_joints)`` over ``dt`` seconds: the base's
-    acceleration box; none (inf) on the joint velocities."""
-    return np.concatenate([LIMITS.base_acceleration * dt, np.full(arm_joints, np.inf)])
+def command_change_limit(dt: float, base: bool = True, arm: bool = True) -> np.ndarray:
+    """Largest change of ``(v, ω)`` (``base``) and ``(q̇_1..7)`` (``arm``) over ``dt`` seconds:
+    the base's acceleration box and the Panda's joint accelerations, times ``dt``."""
+    parts = [LIMITS.base_acceleration * dt] if base else []
+    parts += [LIMITS.arm_acceleration * dt] if arm else []
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def wheel_rows(nu: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The wheel-speed budget ``|v| + |ω| B/2 <= w_max`` of commands ``(v, ω, ...)`` (``nu``
+    of them) as ``lower <= C u <= upper``: the two rows ``v + ω B/2`` and ``v - ω B/2`` (each
+    side's wheel speed) within ``±w_max``, i.e. the budget's four faces ``±v ± ω B/2 <= w_max``
+    (``LIMITS.wheel_speed``, ``LIMITS.effective_track``)."""
+    half = LIMITS.effective_track / 2
+    rows = np.zeros((2, nu))
+    rows[:, 0] = 1.0
+    rows[:, 1] = [half, -half]
+    bound = np.full(2, float(LIMITS.wheel_speed))
+    return rows, -bound, bound
 
 
 def _sqrt(values) -> np.ndarray:
@@ -138,9 +157,9 @@ def whole_body_problem(weights: Weights, horizon: int, step: float) -> OCPProble
     ee = casadi_ee_function()
     wts, h = weights, step
     home = spec.ARM_HOME
-    arm_rate = wts.arm_rate > 0
-    rate_index = [0, 1, *range(2, 9)] if arm_rate else [0, 1]
-    rate_w = np.concatenate([wts.base_rate, np.full(7, wts.arm_rate)])[rate_index]
+    rate_index = list(range(9))  # every command's rate is limited (accelerations)
+    costed = [0, 1, *range(2, 9)] if wts.arm_rate > 0 else [0, 1]
+    rate_w = np.concatenate([wts.base_rate, np.full(7, wts.arm_rate)])[costed]
     effort = _sqrt(np.concatenate([wts.base_effort, np.full(7, wts.arm_effort)]))
 
     def dynamics(x, u):
@@ -150,7 +169,7 @@ def whole_body_problem(weights: Weights, horizon: int, step: float) -> OCPProble
         return ca.vertcat(
             np.sqrt(wts.position) * (ee(x[:3], x[3:]) + p[3:6] - p[:3]),
             effort * u,
-            _sqrt(rate_w) * du,
+            _sqrt(rate_w) * du[costed],
             np.sqrt(wts.posture) * (x[3:] - home),
         )
 
@@ -176,7 +195,9 @@ def whole_body_problem(weights: Weights, horizon: int, step: float) -> OCPProble
             np.concatenate([[np.inf] * 3, q_hi]),
         ),
         rate_index=rate_index,
-        rate_limit=command_change_limit(h)[rate_index],
+        rate_limit=command_change_limit(h),
+        u_rows=wheel_rows(9),
+        integrated=(range(3, 10), range(2, 9), h),
     )
 
 
@@ -227,7 +248,8 @@ def base_lever_problem(weights: Weights, horizon: int, step: float) -> OCPProble
         u_bounds=(-LIMITS.base_velocity, LIMITS.base_velocity),
         x_bounds=(np.full(3, -np.inf), np.full(3, np.inf)),
         rate_index=[0, 1],
-        rate_limit=command_change_limit(h, arm_joints=0),
+        rate_limit=command_change_limit(h, arm=False),
+        u_rows=wheel_rows(2),
     )
 
 
@@ -250,7 +272,6 @@ def arm_height_problem(weights: Weights, horizon: int, step: float) -> OCPProble
     wts, h = weights, step
     origin = ca.DM.zeros(3)
     home = spec.ARM_HOME
-    rate_index = list(range(7)) if wts.arm_rate > 0 else []
 
     def stage(x, u, du, p):
         local = ee(origin, x)
@@ -258,7 +279,7 @@ def arm_height_problem(weights: Weights, horizon: int, step: float) -> OCPProble
             np.sqrt(wts.position) * (local[2] + p[1] - p[0]),
             np.sqrt(wts.lever) * (local[:2] - p[2:4]),
             np.sqrt(wts.arm_effort) * u,
-            np.sqrt(wts.arm_rate) * du,
+            _rate_cost(wts, du),
             np.sqrt(wts.posture) * (x - home),
         )
 
@@ -270,14 +291,17 @@ def arm_height_problem(weights: Weights, horizon: int, step: float) -> OCPProble
             np.sqrt(wts.posture) * (x - home),
         )
 
-    return _arm_alone(4, stage, terminal, horizon, h, rate_index)
+    return _arm_alone(4, stage, terminal, horizon, h)
 
 
-def _arm_alone(
-    n_params: int, stage, terminal, horizon: int, step: float, rate_index: list[int]
-) -> OCPProblem:
-    """An arm-only problem: ``q_{k+1} = q_k + h qdot_k`` within the joint velocity and
-    position bounds (the base static)."""
+def _rate_cost(wts: Weights, du):
+    """The arm's joint-velocity change residual ``√w_Δ du`` (none when ``w_Δ = 0``)."""
+    return np.sqrt(wts.arm_rate) * du if wts.arm_rate > 0 else ca.SX(0, 1)
+
+
+def _arm_alone(n_params: int, stage, terminal, horizon: int, step: float) -> OCPProblem:
+    """An arm-only problem: ``q_{k+1} = q_k + h qdot_k`` within the joint velocity,
+    acceleration and position bounds (the base static)."""
     return OCPProblem(
         nx=7,
         nu=7,
@@ -288,8 +312,9 @@ def _arm_alone(
         horizon=horizon,
         u_bounds=(-LIMITS.arm_velocity, LIMITS.arm_velocity),
         x_bounds=_joint_bounds(),
-        rate_index=rate_index,
-        rate_limit=np.full(len(rate_index), np.inf),
+        rate_index=list(range(7)),
+        rate_limit=command_change_limit(step, base=False),
+        integrated=(range(7), range(7), step),
     )
 
 
@@ -312,7 +337,6 @@ def arm_reach_problem(weights: Weights, horizon: int, step: float) -> OCPProblem
     wts, h = weights, step
     origin = ca.DM.zeros(3)
     home = spec.ARM_HOME
-    rate_index = list(range(7)) if wts.arm_rate > 0 else []
 
     def tracking(local, p, position_weight):
         return ca.vertcat(
@@ -325,7 +349,7 @@ def arm_reach_problem(weights: Weights, horizon: int, step: float) -> OCPProblem
         return ca.vertcat(
             tracking(ee(origin, x), p, wts.position),
             np.sqrt(wts.arm_effort) * u,
-            np.sqrt(wts.arm_rate) * du,
+            _rate_cost(wts, du),
             np.sqrt(wts.posture) * (x - home),
         )
 
@@ -335,7 +359,7 @@ def arm_reach_problem(weights: Weights, horizon: int, step: float) -> OCPProblem
             np.sqrt(wts.posture) * (x - home),
         )
 
-    return _arm_alone(6, stage, terminal, horizon, h, rate_index)
+    return _arm_alone(6, stage, terminal, horizon, h)
 
 
 def arm_reach_parameters(

@@ -60,11 +60,12 @@ def qp_options(
     horizon: int,
     nz: int,
     nu: int,
-    n_rate_rows: int,
+    n_stage_rows: int,
     overrides: Mapping | None = None,
 ) -> dict[str, Any]:
     """casadi ``conic`` options of ``plugin`` for an OCP of ``horizon`` stages with stage state
-    ``nz``, ``nu`` commands and ``n_rate_rows`` rate-limit rows per stage (hpipm needs them)."""
+    ``nz``, ``nu`` commands and ``n_stage_rows`` inequality rows per stage (rate limits, wheel
+    budget; hpipm needs them)."""
     options: dict[str, Any] = {"error_on_fail": False}
     if plugin == "osqp":
         options["osqp"] = {
@@ -82,7 +83,7 @@ def qp_options(
             N=horizon,
             nx=[nz] * (horizon + 1),
             nu=[nu] * horizon + [0],
-            ng=[n_rate_rows] * horizon + [0],
+            ng=[n_stage_rows] * horizon + [0],
         )
         options["hpipm"] = {"iter_max": 50, "mode": "speed"}
     options.update(overrides or {})
