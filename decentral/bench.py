@@ -145,6 +145,44 @@ def controller_family(spec: str) -> str:
     return "+".join(dict.fromkeys(modules))
 
 
+#: where a family's wall time goes (:func:`_breakdown`), in the order they add up
+PARTS = ("physics", "pipeline", "controller", "setup", "pool")
+
+
+def _breakdown(rows: list[dict], protocol_s: float, floor_s: float, workers: int) -> dict:
+    """A family's wall time split into parts that add up to it, from its rows' timing
+    (worker seconds, divided by ``workers`` to be wall seconds like ``protocol_s``):
+
+    * ``physics``: the floor itself (``mj_step`` alone);
+    * ``pipeline``: the episode loops without the controllers' steps and the physics (the
+      world's faults, limits and signals, the trace, the runner);
+    * ``controller``: the controllers' steps (``Team.act``);
+    * ``setup``: each episode outside its loop (building the team and the world, the
+      geometric optimum, the metrics, the row);
+    * ``pool``: the rest: idle workers (the tail), passing specs and rows between processes,
+      writing the files.
+    """
+    loop = controller = wall = 0.0
+    for row in rows:
+        timing = row.get("timing") or {}
+        steps = _control_steps(row)
+        loop += timing.get("loop_time", 0.0)
+        controller += timing.get("controller_time_mean", 0.0) * steps
+        wall += timing.get("wall_time", 0.0)
+    loop, controller, wall = loop / workers, controller / workers, wall / workers
+    return {
+        "physics": floor_s,
+        "pipeline": loop - controller - floor_s,
+        "controller": controller,
+        "setup": wall - loop,
+        "pool": protocol_s - wall,
+    }
+
+
+def _ratio(seconds: float, floor_s: float) -> float:
+    return seconds / floor_s if floor_s > 0 else float("nan")
+
+
 def _control_steps(row: dict) -> int:
     """Control steps the episode of ``row`` ran (its trace: one more sample than steps)."""
     return max(len(row.get("time") or ()) - 1, 0)
@@ -226,6 +264,7 @@ def protocol_floor(
                         tick("floor", family)
                 floor_runs.append(time.perf_counter() - started)
             floor_s = min(floor_runs)
+            parts = _breakdown(rows, protocol_s, floor_s, workers)
             figures[family] = {
                 "controllers": list(dict.fromkeys(s.controller for s in specs)),
                 "episodes": len(specs),
@@ -235,7 +274,10 @@ def protocol_floor(
                 "protocol_s": protocol_s,
                 "floor_s": floor_s,
                 "floor_runs_s": floor_runs,
-                "ratio": protocol_s / floor_s if floor_s > 0 else float("nan"),
+                "ratio": _ratio(protocol_s, floor_s),
+                "episode_s": protocol_s * workers / len(specs),
+                "parts_s": parts,
+                "parts_ratio": {k: _ratio(v, floor_s) for k, v in parts.items()},
             }
     protocol_s = sum(f["protocol_s"] for f in figures.values())
     floor_s = sum(f["floor_s"] for f in figures.values())
@@ -244,6 +286,8 @@ def protocol_floor(
         for key in ("episodes", "failed", "control_steps", "physics_steps")
     }
     total.update(protocol_s=protocol_s, floor_s=floor_s, ratio=protocol_s / floor_s)
+    total["parts_s"] = {part: sum(f["parts_s"][part] for f in figures.values()) for part in PARTS}
+    total["parts_ratio"] = {k: _ratio(v, floor_s) for k, v in total["parts_s"].items()}
     return {
         "scenario": plan.scenario.name,
         "repetitions": plan.scenario.repetitions,
@@ -257,14 +301,20 @@ def protocol_floor(
 
 
 def protocol_summary(figures: dict[str, Any]) -> str:
-    """One line: the total ratio, then each family's."""
+    """One line: the total ratio, then each family's, with its seconds per episode (on one
+    worker) and its parts (:data:`PARTS`) as multiples of its floor."""
     total = figures["total"]
-    parts = [
-        f"{family.removeprefix('decentral.')} {f['ratio']:.3g}x"
+
+    def parts(f: dict[str, Any]) -> str:
+        return " + ".join(f"{k} {f['parts_ratio'][k]:.2g}" for k in PARTS)
+
+    families = [
+        f"{family.removeprefix('decentral.')} {f['ratio']:.3g}x "
+        f"({f['episodes']} episodes, {f['episode_s']:.3g} s each; {parts(f)})"
         for family, f in figures["families"].items()
     ]
     return (
         f"protocol {figures['scenario']} ({total['episodes']} episodes, "
         f"{figures['workers']} workers): {total['protocol_s']:.3g} s = {total['ratio']:.3g} x "
-        f"the bare-physics floor ({total['floor_s']:.3g} s); " + ", ".join(parts)
+        f"the bare-physics floor ({total['floor_s']:.3g} s; {parts(total)}); " + "; ".join(families)
     )

@@ -77,4 +77,13 @@ def test_a_tiny_protocol_prints_json_and_a_summary(monkeypatch, capsys):
     assert len(family["floor_runs_s"]) == 3 and family["floor_s"] == min(family["floor_runs_s"])
     assert family["ratio"] == pytest.approx(family["protocol_s"] / family["floor_s"])
     assert figures["total"]["ratio"] == pytest.approx(family["ratio"])
+    # where the time went: parts that add up to the protocol's wall time
+    parts = family["parts_s"]
+    assert list(parts) == ["physics", "pipeline", "controller", "setup", "pool"]
+    assert sum(parts.values()) == pytest.approx(family["protocol_s"])
+    assert parts["physics"] == family["floor_s"] and parts["controller"] > 0
+    assert parts["setup"] > 0 and parts["pool"] > 0  # building the team; passing the row
+    assert family["parts_ratio"]["physics"] == pytest.approx(1.0)
+    assert family["episode_s"] == pytest.approx(family["protocol_s"])  # 1 episode, 1 worker
+    assert "1 episodes, " in summary and " s each; physics 1 + pipeline " in summary
     assert figures["workers"] == 1 and figures["total"]["episodes"] == 1
