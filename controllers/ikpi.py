@@ -68,6 +68,68 @@ class NonHolonomicConstraint(mink.Task):
         return jac
 
 
+class CommandRateLimit(mink.Limit):
+    """The robot's command limits that couple one step to the last, as QP inequalities on
+    ``dq = qdot dt`` (mink's own limits cover position and velocity boxes):
+
+    * each arm joint: ``|qdot_i - qdot_prev_i| <= qdd_max_i dt``;
+    * the base (unless frozen), with ``v = cos(yaw) xdot + sin(yaw) ydot``:
+      ``|v - v_prev| <= a_v dt``, ``|omega - omega_prev| <= a_omega dt`` and the wheel budget
+      ``+-v +- omega B/2 <= w_max``.
+
+    The previous command is this IK's last solution (zero after :meth:`reset`), so a plan
+    never asks the actuators for more than the world's pipeline will pass.
+    """
+
+    def __init__(self, model: mujoco.MjModel, control_dt: float, with_base: bool) -> None:
+        self.nv = model.nv
+        self.control_dt = control_dt
+        self.arm = mjm.index("arm_qvel")
+        self.base = mjm.index("base_qvel")  # x, y, yaw
+        self.yaw = int(mjm.index("base_qpos")[2])
+        self.with_base = with_base
+        self.reset()
+
+    def reset(self) -> None:
+        self.arm_previous = np.zeros(len(self.arm))
+        self.base_previous = np.zeros(2)  # (v, omega)
+
+    def remember(self, qdot: np.ndarray, yaw: float) -> None:
+        """This step's solution, as the commands it becomes."""
+        vx, vy, omega = qdot[self.base]
+        self.base_previous = np.array([np.cos(yaw) * vx + np.sin(yaw) * vy, omega])
+        self.arm_previous = qdot[self.arm].copy()
+
+    def compute_qp_inequalities(
+        self, configuration: mink.Configuration, dt: float
+    ) -> mink.Constraint:
+        step = self.control_dt
+        rows, bounds = [], []
+
+        def window(row: np.ndarray, now: float, change: float) -> None:
+            rows.extend([row, -row])
+            bounds.extend([(now + change) * dt, -(now - change) * dt])
+
+        for i, dof in enumerate(self.arm):
+            row = np.zeros(self.nv)
+            row[dof] = 1.0
+            window(row, self.arm_previous[i], LIMITS.arm_acceleration[i] * step)
+        if self.with_base:
+            yaw = configuration.q[self.yaw]
+            forward, turn = np.zeros(self.nv), np.zeros(self.nv)
+            forward[self.base[:2]] = np.cos(yaw), np.sin(yaw)
+            turn[self.base[2]] = 1.0
+            v_prev, w_prev = self.base_previous
+            window(forward, v_prev, LIMITS.base_acceleration[0] * step)
+            window(turn, w_prev, LIMITS.base_acceleration[1] * step)
+            half = LIMITS.effective_track / 2
+            for sv in (1.0, -1.0):
+                for sw in (1.0, -1.0):
+                    rows.append(sv * forward + sw * half * turn)
+                    bounds.append(LIMITS.wheel_speed * dt)
+        return mink.Constraint(G=np.array(rows), h=np.array(bounds))
+
+
 class _MinkIK:
     """mink problem on the shared MuJoCo model: EE position task, regularization, limits.
 
@@ -77,6 +139,9 @@ class _MinkIK:
     same damping on the base DOFs (0: the base moves for free). ``lm_damping``: mink's
     Levenberg-Marquardt damping of the position task (larger for larger errors): it keeps a
     stretched arm reaching for a point out of reach from chattering at the singularity.
+    ``rate``: the acceleration and wheel-budget limits (:class:`CommandRateLimit`); when they
+    leave no solution (a joint limit closer than the arm can stop) the step is solved
+    without them, and the world's pipeline limits the command.
     """
 
     def __init__(
@@ -121,9 +186,15 @@ class _MinkIK:
             self.constraints = [mink.DofFreezingTask(self.model, dof_indices=base_dofs)]
         else:
             self.constraints = [NonHolonomicConstraint(self.model)]
+        self.rate = CommandRateLimit(self.model, DEFAULT_CONTROL_DT, with_base=not freeze_base)
         self._arm_q = mjm.index("arm_qpos")
         self._base_q = mjm.index("base_qpos")
         self.q = np.zeros(self.model.nq)
+
+    def reset(self, control_dt: float) -> None:
+        """A new episode: the robot at rest, commands every ``control_dt``."""
+        self.rate.control_dt = control_dt
+        self.rate.reset()
 
     def solve(self, base_pose, arm_q, desired_velocity: np.ndarray, dt: float) -> np.ndarray:
         """Tangent velocity (nv) that best moves the EE at ``desired_velocity`` [m/s]."""
@@ -135,13 +206,21 @@ class _MinkIK:
             ee.rotation(), ee.translation() + desired_velocity * dt
         )
         self.ee_task.set_target(goal)
+        try:
+            qdot = self._solve(dt, [*self.limits, self.rate])
+        except mink.NoSolutionFound:
+            qdot = self._solve(dt, self.limits)
+        self.rate.remember(qdot, float(base_pose[2]))
+        return qdot
+
+    def _solve(self, dt: float, limits: list) -> np.ndarray:
         return mink.solve_ik(
             self.configuration,
             [self.ee_task, self.posture_task],
             dt,
             SOLVER,
             damping=1e-6,
-            limits=self.limits,
+            limits=limits,
             constraints=self.constraints,
         )
 
@@ -170,7 +249,9 @@ class CentralizedIKPI(_PIController):
     """Whole-body IK-PI on the global observation, driving base and arm.
 
     ``posture_gain``: 0 (default) regularizes the arm with a damping task; 1 is the former
-    posture task toward home (:class:`LegacyCentralizedIKPI`)."""
+    posture task toward home (:class:`LegacyCentralizedIKPI`). ``lm_damping``: as the arm
+    agents' (:class:`_MinkIK`); without it, under the acceleration limits, the stretched arm
+    reaching for a target above all reach keeps oscillating 2-18 cm off the optimum."""
 
     agents = ("base", "arm")
     observation_set = "global"
@@ -183,6 +264,7 @@ class CentralizedIKPI(_PIController):
         posture_cost: float = 1e-2,
         posture_gain: float = 0.0,
         base_damping: float = 0.0,
+        lm_damping: float = 10.0,
     ) -> None:
         super().__init__(kp, ki)
         self.ik = _MinkIK(
@@ -191,9 +273,14 @@ class CentralizedIKPI(_PIController):
             freeze_base=False,
             posture_gain=posture_gain,
             base_damping=base_damping,
+            lm_damping=lm_damping,
         )
         self._base_v = mjm.index("base_qvel")
         self._arm_v = mjm.index("arm_qvel")
+
+    def reset(self, task: Task) -> None:
+        super().reset(task)
+        self.ik.reset(task.control_dt)
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         self.failed = 0
@@ -219,14 +306,15 @@ class LegacyCentralizedIKPI(CentralizedIKPI):
     variant_of = "ikpi-centralized"  # teaching: not in "*"
 
     def __init__(self, kp: float = 1.5, ki: float = 0.5, posture_cost: float = 1e-2) -> None:
-        super().__init__(kp, ki, posture_cost, posture_gain=1.0)
+        super().__init__(kp, ki, posture_cost, posture_gain=1.0, lm_damping=0.0)
 
 
 class BaseIKPI(_PIController):
     """The base agent: steers the observed end effector in the plane with ``(v, omega)``.
 
     QP: ``min ||J w - u_xy||^2 + damping ||w||^2`` over ``w = (v, omega)`` within the
-    Husky's velocity box, ``J = [[cos yaw, -r_y], [sin yaw, r_x]]`` (solved with daqp).
+    Husky's velocity box, its acceleration window around the last ``w`` and the wheel budget
+    ``+-v +- omega B/2 <= w_max``, ``J = [[cos yaw, -r_y], [sin yaw, r_x]]`` (daqp).
     """
 
     agents = ("base",)
@@ -237,6 +325,13 @@ class BaseIKPI(_PIController):
     def __init__(self, kp: float = 1.5, ki: float = 0.5, damping: float = 1e-4) -> None:
         super().__init__(kp, ki)
         self.damping = damping
+        self.previous = np.zeros(2)
+        half = LIMITS.effective_track / 2
+        self._budget = np.array([[1.0, half], [1.0, -half], [-1.0, half], [-1.0, -half]])
+
+    def reset(self, task: Task) -> None:
+        super().reset(task)
+        self.previous = np.zeros(2)
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         self.failed = 0
@@ -248,11 +343,20 @@ class BaseIKPI(_PIController):
         jac = np.array([[np.cos(yaw), -ry], [np.sin(yaw), rx]])
         hessian = jac.T @ jac + self.damping * np.eye(2)
         gradient = -jac.T @ u
-        bound = LIMITS.base_velocity
-        w = qpsolvers.solve_qp(hessian, gradient, lb=-bound, ub=bound, solver=SOLVER)
+        bound, step = LIMITS.base_velocity, LIMITS.base_acceleration * self.dt
+        w = qpsolvers.solve_qp(
+            hessian,
+            gradient,
+            G=self._budget,
+            h=np.full(4, LIMITS.wheel_speed),
+            lb=np.maximum(-bound, self.previous - step),
+            ub=np.minimum(bound, self.previous + step),
+            solver=SOLVER,
+        )
         if w is None:
             self.failed = 1
             w = np.zeros(2)
+        self.previous = w
         return {"base": w}
 
 
@@ -293,6 +397,10 @@ class HeightArmIKPI(_PIController):
         self._arm_v = mjm.index("arm_qvel")
         self._kinematics = Kinematics()
         self._home_offset = self._kinematics.arm_only_ee_position(spec.ARM_HOME)
+
+    def reset(self, task: Task) -> None:
+        super().reset(task)
+        self.ik.reset(task.control_dt)
 
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         self.failed = 0
@@ -358,6 +466,7 @@ class ArmIKPI(HeightArmIKPI):
 
     def reset(self, task: Task) -> None:
         super().reset(task)
+        self.reach_ik.reset(task.control_dt)
         self.observer.reset()
         self.reaching = 0
         self._anchor = self._home_offset[:2].copy()

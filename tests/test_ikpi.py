@@ -28,7 +28,10 @@ def test_base_never_drives_sideways_under_ikpi():
     yaw = 0.5 * (pose[1:, 2] + pose[:-1, 2])
     lateral = -np.sin(yaw) * step[:, 0] + np.cos(yaw) * step[:, 1]
     travel = np.linalg.norm(step, axis=1)
-    assert np.all(np.abs(lateral) <= 0.01 * travel + 1e-6)
+    # a path without side slip whose heading sweeps dyaw within a step has a chord within
+    # dyaw / 2 of the mid heading (the servos' set-points ramp, so the turn rate varies)
+    sweep = np.abs(np.diff(pose[:, 2]))
+    assert np.all(np.abs(lateral) <= (0.01 + 0.5 * sweep) * travel + 1e-6)
 
 
 def test_an_ik_solver_failure_is_counted_and_the_episode_goes_on(monkeypatch):
@@ -37,7 +40,7 @@ def test_an_ik_solver_failure_is_counted_and_the_episode_goes_on(monkeypatch):
     from decentral.controllers import ikpi
 
     calls = {"n": 0}
-    real = mink.solve_ik
+    real = ikpi._MinkIK.solve
 
     def flaky(*args, **kwargs):
         calls["n"] += 1
@@ -45,7 +48,7 @@ def test_an_ik_solver_failure_is_counted_and_the_episode_goes_on(monkeypatch):
             raise mink.NoSolutionFound("daqp")
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(ikpi.mink, "solve_ik", flaky)
+    monkeypatch.setattr(ikpi._MinkIK, "solve", flaky)
     result = run_episode(build_team("ikpi-centralized"), PAPER_TARGETS["p1"], duration=10.0)
     assert result.status == "ok"
     assert result.controller_stats["ik_failures_sum"] == calls["n"] // 3 > 0
@@ -143,3 +146,48 @@ def test_every_ikpi_ends_at_the_optimum_for_a_target_above_all_reach(name, monke
     monkeypatch.setattr(runner, "geometric_optimum", lambda *args: HIGH_OPTIMUM)
     result = run_episode(build_team(name), HIGH, duration=20.0)
     assert abs(result.metrics["final_distance"] - HIGH_OPTIMUM) <= 0.01
+
+
+def test_when_the_rate_limits_leave_no_solution_the_ik_solves_without_them(monkeypatch):
+    import mink
+
+    from decentral.controllers import ikpi
+
+    real = mink.solve_ik
+    seen = []
+
+    def strict(configuration, tasks, dt, solver, damping, limits, constraints):
+        rated = any(isinstance(limit, ikpi.CommandRateLimit) for limit in limits)
+        seen.append(rated)
+        if rated:
+            raise mink.NoSolutionFound("daqp")
+        return real(
+            configuration,
+            tasks,
+            dt,
+            solver,
+            damping=damping,
+            limits=limits,
+            constraints=constraints,
+        )
+
+    monkeypatch.setattr(ikpi.mink, "solve_ik", strict)
+    result = run_episode(build_team("ikpi-centralized"), PAPER_TARGETS["p1"], duration=5.0)
+    assert result.controller_stats["ik_failures_sum"] == 0
+    assert seen[:2] == [True, False]
+    assert result.metrics["final_distance"] < 0.05
+
+
+def test_the_ik_plans_within_the_acceleration_limits_and_the_wheel_budget():
+    import numpy as np
+
+    from decentral.robot import LIMITS
+
+    result = run_episode(build_team("ikpi-centralized"), PAPER_TARGETS["p3"], duration=5.0)
+    commands = result.trace.commands
+    base, arm = commands["base"], commands["arm"]
+    base, arm = base[np.isfinite(base).all(axis=1)], arm[np.isfinite(arm).all(axis=1)]
+    dt = 0.05
+    assert np.all(np.abs(np.diff(arm, axis=0)) <= LIMITS.arm_acceleration * dt + 1e-6)
+    assert np.all(np.abs(np.diff(base, axis=0)) <= LIMITS.base_acceleration * dt + 1e-6)
+    assert np.all(LIMITS.wheel_load(base) <= LIMITS.wheel_speed + 1e-6)

@@ -10,7 +10,7 @@ What MuJoCo adds on top of the description (and why):
 * arm position servos (menagerie-like gains, rotor armature) on gravity-compensated links,
   as the Panda's own controller does: the arm holds its pose when not commanded. Each
   servo's reference is its actuator's *activation*, and ``ctrl`` is the reference's rate
-  (:func:`arm_reference_rate`): the reference ramps from one control step's joint reference
+  (:func:`reference_rate`): the reference ramps from one control step's joint reference
   to the next, as the Panda's 1 kHz joint-velocity interface integrates a held velocity
   command. A reference stepping once per control step would kick the stiff servos into
   their torque limits (the wrist's 12 N m) at every command change. The joints' torques
@@ -60,7 +60,13 @@ def _add_base(spec_: mujoco.MjSpec) -> None:
         actuator = spec_.add_actuator(
             name=name, trntype=mujoco.mjtTrn.mjTRN_SITE, target=BASE_SITE, gear=gears[name]
         )
-        actuator.set_to_velocity(kv=_BASE_KV)
+        # force = kv (reference - velocity), the reference integrating ctrl (ramped as the
+        # arm's, so the base accelerates within its limits instead of jumping each step)
+        actuator.dyntype = mujoco.mjtDyn.mjDYN_INTEGRATOR
+        actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        actuator.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        actuator.gainprm[0] = _BASE_KV
+        actuator.biasprm[:3] = [0.0, 0.0, -_BASE_KV]
 
 
 def add_arm(spec_: mujoco.MjSpec) -> None:
@@ -168,6 +174,7 @@ def _indices() -> dict[str, np.ndarray]:
         "base_ctrl": np.array([model.actuator(n).id for n in BASE_ACTUATORS]),
         "arm_ctrl": np.array([model.actuator(n).id for n in ARM_ACTUATORS]),
         "arm_act": arm_activations(model),
+        "base_act": np.array([model.actuator_actadr[model.actuator(n).id] for n in BASE_ACTUATORS]),
         "ee_site": np.array([model.site(EE_SITE).id]),
         "base_site": np.array([model.site(BASE_SITE).id]),
         "target_mocap": np.array([model.body(TARGET_BODY).mocapid[0]]),
@@ -179,10 +186,10 @@ def arm_activations(model: mujoco.MjModel) -> np.ndarray:
     return np.array([model.actuator_actadr[model.actuator(n).id] for n in ARM_ACTUATORS])
 
 
-def arm_reference_rate(
+def reference_rate(
     reference: np.ndarray, data: mujoco.MjData, act: np.ndarray, control_dt: float
 ) -> np.ndarray:
-    """The ``ctrl`` that ramps the servo references (``data.act[act]``) linearly to
+    """The ``ctrl`` that ramps servo references (``data.act[act]``) linearly to
     ``reference`` over one control period."""
     return (reference - data.act[act]) / control_dt
 

@@ -2,7 +2,9 @@
 
 The base's three actuators are velocity servos at a site on ``base_link``, in the base
 frame: forward speed ``v``, yaw rate ``omega``, and a lateral speed held at 0 (the wheels'
-no-slip condition). The arm's position servos track the joint reference on
+no-slip condition); their set-points ramp over each control period, so the base
+accelerates as the limits say instead of jumping to each new speed. The arm's position
+servos track the joint reference on
 gravity-compensated links, the reference ramping over each control period. Each control
 step runs ``control_dt / PHYSICS_DT`` physics steps in one ``mj_step`` call.
 
@@ -45,7 +47,8 @@ class KinematicMuJoCo(Simulator):
         self._arm_qvel = mjm.span("arm_qvel")
         self._arm_ctrl = mjm.span("arm_ctrl")
         self._arm_act = mjm.span("arm_act")
-        self._base_ctrl_v, self._base_ctrl_y, self._base_ctrl_w = mjm.index("base_ctrl").tolist()
+        self._base_ctrl = mjm.index("base_ctrl")
+        self._base_act = mjm.index("base_act")
         self._ee_site = int(mjm.index("ee_site")[0])
         self._target_mocap = int(mjm.index("target_mocap")[0])
         self._warnings = 0
@@ -65,8 +68,11 @@ class KinematicMuJoCo(Simulator):
     def step(self, actuation: Actuation, forces: Sequence[Force] = ()) -> dict[str, np.ndarray]:
         ctrl = self.data.ctrl
         v, omega = actuation.base.tolist()
-        ctrl[self._base_ctrl_v], ctrl[self._base_ctrl_y], ctrl[self._base_ctrl_w] = v, 0.0, omega
-        ctrl[self._arm_ctrl] = mjm.arm_reference_rate(
+        # every servo reference ramps to its new set-point over the control period
+        ctrl[self._base_ctrl] = mjm.reference_rate(
+            np.array([v, 0.0, omega]), self.data, self._base_act, self.control_dt
+        )
+        ctrl[self._arm_ctrl] = mjm.reference_rate(
             actuation.arm_reference, self.data, self._arm_act, self.control_dt
         )
         bodies = [self.model.body(name).id for name, _ in forces]

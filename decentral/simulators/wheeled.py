@@ -148,7 +148,7 @@ class WheeledMuJoCo(Simulator):
         wheel_rate = np.where(self._left_wheels, left, right) / spec.WHEEL_RADIUS
         ramp = (wheel_rate - self.data.act[self.idx.wheel_act]) / self.control_dt
         ctrl[self.idx.wheel_ctrl] = ramp
-        ctrl[self.idx.arm_ctrl] = mjm.arm_reference_rate(
+        ctrl[self.idx.arm_ctrl] = mjm.reference_rate(
             actuation.arm_reference, self.data, self.idx.arm_act, self.control_dt
         )
         bodies = [self.model.body(name).id for name, _ in forces]
