@@ -50,7 +50,8 @@ class PolicyMLP:
     the same fixed-size operations into the same buffers, so a command depends only on its
     own observation: never on which other episodes a process ran before or beside it. It
     replaces the per-step torch call, whose framework overhead (module dispatch, tensor
-    conversions) cost about ten times the arithmetic of these small networks.
+    conversions) cost several times the arithmetic of these small networks. One object is
+    for one thread at a time (its buffers are its own, reused by every call).
     """
 
     def __init__(self, state_dict: Mapping[str, Any], sizes: list[int], path: str) -> None:
@@ -135,7 +136,7 @@ class PolicyController(Controller):
 
     def action(self, vector: np.ndarray) -> np.ndarray:
         """Deterministic normalised action in [-1, 1] for one flat observation vector."""
-        z = self.mlp.input  # normalised in place: np.clip's own overhead is its arithmetic's
+        z = self.mlp.input  # normalised in place (np.clip's Python overhead would double this)
         np.subtract(vector, self.mean, out=z)
         np.divide(z, self.std, out=z)
         np.minimum(np.maximum(z, -self.clip, out=z), self.clip, out=z)
@@ -148,7 +149,7 @@ class PolicyController(Controller):
 
 
 @functools.lru_cache(maxsize=32)
-def _read(path: str, mtime_ns: int, size: int) -> dict[str, Any]:
+def _read(path: str, absolute: str, mtime_ns: int, size: int) -> dict[str, Any]:
     return load_checkpoint(path)
 
 
@@ -160,7 +161,7 @@ def _load(checkpoint: str | Path) -> dict[str, Any]:
         stat = path.stat()
     except OSError:
         return load_checkpoint(checkpoint)  # says what is wrong with it
-    return _read(str(path), stat.st_mtime_ns, stat.st_size)
+    return _read(str(path), str(path.resolve()), stat.st_mtime_ns, stat.st_size)
 
 
 def load_controllers(
