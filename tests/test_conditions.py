@@ -71,3 +71,36 @@ def test_partial_fault_parameters_are_checked():
         DelayCommands("arm", -1.0)
     with pytest.raises(UnknownNameError, match="agent"):
         ScaleCommands("gripper", 0.5)
+
+
+def test_latency_delays_every_agent_by_whole_control_steps():
+    import numpy as np
+
+    from decentral import World
+    from decentral.conditions import Condition, Latency
+    from decentral.robot import LIMITS
+
+    command = {"base": np.array([0.1, 0.2]), "arm": np.full(7, 0.2)}
+    world = World(Condition("late", (Latency(2),)), limits=LIMITS.without_lag())
+    for _ in range(2):  # the line starts empty at every reset
+        world.reset([1, 0, 0.5])
+        applied = [world.step(command).applied for _ in range(3)]
+        for early in applied[:2]:
+            assert all(np.all(v == 0.0) for v in early.values())
+        np.testing.assert_allclose(applied[2]["base"], command["base"])
+        np.testing.assert_allclose(applied[2]["arm"], command["arm"])
+    # a registered one-step latency composes with the faults
+    both = World("disabled_arm+latency", limits=LIMITS.without_lag())
+    both.reset([1, 0, 0.5])
+    first, second = (both.step(command).applied for _ in range(2))
+    assert np.all(first["base"] == 0.0) and np.allclose(second["base"], command["base"])
+    assert np.all(second["arm"] == 0.0)
+
+
+@pytest.mark.parametrize("steps", [-1, 101, 1.5, True])
+def test_a_bad_latency_is_one_clear_line(steps):
+    from decentral.conditions import Latency
+
+    with pytest.raises(ConfigError, match="Latency steps") as info:
+        Latency(steps)
+    assert "\n" not in str(info.value)

@@ -44,7 +44,11 @@ class BaseLimits:
 
     max_linear_velocity: float = 1.0  # m/s
     max_angular_velocity: float = 2.0  # rad/s
-    max_linear_acceleration: float = 3.0  # m/s^2
+    #: m/s^2: the bare Husky's 3.0 would tip the robot carrying the Panda forward when it
+    #: brakes (the static tip-over deceleration g (x_front - x_com) / z_com is 2.95 m/s^2
+    #: with the arm at home and 2.35 reaching forward; the wheeled world lifts its rear
+    #: wheels at 3.0): half the home value, a margin for the arm's own motion
+    max_linear_acceleration: float = 1.5
     max_angular_acceleration: float = 6.0  # rad/s^2
     #: each side's wheels: forward speed and yaw rate share this budget through the track
     max_wheel_speed: float = 1.0  # m/s
