@@ -98,11 +98,12 @@ def test_forward_speed_and_yaw_rate_share_the_wheel_budget():
     np.testing.assert_allclose(spin, [0.0, 2.0])
 
 
-def test_a_ramp_that_leaves_the_budget_is_pulled_back_along_itself():
-    previous = np.array([0.6, 1.0])  # 0.6 + 0.38 = 0.98: inside
-    got = LIMITS.clip_base(np.array([1.0, 0.0]), previous, DT)
-    assert LIMITS.wheel_load(got) == pytest.approx(LIMITS.wheel_speed)
-    assert np.all(np.abs(got - previous) <= LIMITS.base_acceleration * DT + 1e-12)
+def test_at_full_speed_a_turn_slows_the_base_instead_of_blocking():
+    at_speed = np.array([1.0, 0.0])  # on the budget's edge
+    turned = LIMITS.clip_base(np.array([1.0, 2.0]), at_speed, DT)
+    assert turned[1] > 0.0 and turned[0] < 1.0
+    assert LIMITS.wheel_load(turned) <= LIMITS.wheel_speed + 1e-12
+    assert np.all(np.abs(turned - at_speed) <= LIMITS.base_acceleration * DT + 1e-12)
 
 
 def test_the_lag_is_the_exact_first_order_step_and_zero_turns_it_off():

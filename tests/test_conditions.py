@@ -34,7 +34,7 @@ def test_weak_and_lagging_faults_scale_and_delay_only_their_agent():
     from decentral.robot import LIMITS
 
     instant = LIMITS.without_lag()  # the faults alone, not the actuators' lag
-    command = {"base": np.array([0.1, 0.2]), "arm": np.full(7, 0.2)}
+    command = {"base": np.array([0.05, 0.2]), "arm": np.full(7, 0.2)}
     for name, base, arm in (("weak_arm", 1.0, 0.3), ("weak_base", 0.3, 1.0)):
         world = World(name, limits=instant)
         world.reset([1, 0, 0.5])
@@ -80,7 +80,7 @@ def test_latency_delays_every_agent_by_whole_control_steps():
     from decentral.conditions import Condition, Latency
     from decentral.robot import LIMITS
 
-    command = {"base": np.array([0.1, 0.2]), "arm": np.full(7, 0.2)}
+    command = {"base": np.array([0.05, 0.2]), "arm": np.full(7, 0.2)}
     world = World(Condition("late", (Latency(2),)), limits=LIMITS.without_lag())
     for _ in range(2):  # the line starts empty at every reset
         world.reset([1, 0, 0.5])

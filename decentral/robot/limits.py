@@ -8,8 +8,8 @@ the Panda's velocity and acceleration limits, integrated into a joint reference 
 leaves the URDF's position range::
 
     u'    = s clip(u_cmd, -u_max, u_max),     s = min(1, w_max / (|v| + |omega| B/2))
-    u_k   = clip(u', u_{k-1} - a_max dt, u_{k-1} + a_max dt)   (then pulled back towards
-            u_{k-1} if that step left the budget: it keeps both the budget and the ramp)
+    u_k   = clip(u', u_{k-1} - a_max dt, u_{k-1} + a_max dt)   within the budget: omega
+            first, capped so that a v in its window fits, then v in what is left
     qd_k  = clip(clip(qd_cmd, -qd_max, qd_max), qd_{k-1} - qdd_max dt, qd_{k-1} + qdd_max dt)
     q*_k  = clip(q*_{k-1} + qd_k dt, q_lower, q_upper)
 
@@ -87,26 +87,30 @@ class Limits:
         xp = array_module(command)
         boxed = clamp(command, -self.base_velocity, self.base_velocity)
         load = self.wheel_load(boxed)
-        scale = self.wheel_speed / xp.maximum(load, self.wheel_speed + 0.0 * load)
-        step = self.base_acceleration * dt
-        stepped = clamp(boxed * scale[..., None], previous - step, previous + step)
-        return self._into_budget(stepped, previous)
+        target = (
+            boxed * (self.wheel_speed / xp.maximum(load, self.wheel_speed + 0.0 * load))[..., None]
+        )
+        return self._ramp_within_budget(target, previous, dt)
 
-    def _into_budget(self, command: Any, previous: Any) -> Any:
-        """``previous + t (command - previous)`` with the largest ``t`` in [0, 1] inside the
-        budget: each of its four faces ``+-v +- omega B/2 <= w_max`` bounds ``t``."""
-        xp = array_module(command)
+    def _ramp_within_budget(self, target: Any, previous: Any, dt: float) -> Any:
+        """The step from ``previous`` towards ``target`` (both inside the budget) that keeps
+        both the acceleration window and the budget ``|v| + |omega| B/2 <= w_max``.
+
+        The yaw rate ramps first, capped so that some ``v`` within its window still fits
+        (``|omega| B/2 <= w_max - min |v|``, which ``previous`` meets); then ``v`` ramps within
+        what the budget leaves. At full speed a turn request thus slows the base while it
+        turns, instead of blocking the turn.
+        """
+        xp = array_module(target)
         half = self.effective_track / 2
-        delta = command - previous
-        t = xp.ones_like(command[..., 0])
-        for sv in (1.0, -1.0):
-            for sw in (1.0, -1.0):
-                start = sv * previous[..., 0] + sw * half * previous[..., 1]
-                rise = sv * delta[..., 0] + sw * half * delta[..., 1]
-                room = xp.maximum(self.wheel_speed - start, 0.0 * start)
-                bound = room / xp.where(rise > 0, rise, 1.0 + 0.0 * rise)
-                t = xp.where(rise > 0, xp.minimum(t, bound), t)
-        return previous + t[..., None] * delta
+        v0, w0 = previous[..., 0], previous[..., 1]
+        dv, dw = self.base_acceleration[0] * dt, self.base_acceleration[1] * dt
+        slowest = xp.maximum(xp.abs(v0) - dv, 0.0 * v0)  # smallest |v| within the window
+        w_cap = (self.wheel_speed - slowest) / half
+        w = clamp(clamp(target[..., 1], w0 - dw, w0 + dw), -w_cap, w_cap)
+        room = self.wheel_speed - xp.abs(w) * half
+        v = clamp(target[..., 0], xp.maximum(v0 - dv, -room), xp.minimum(v0 + dv, room))
+        return xp.stack([v, w], -1)
 
     def clip_arm_velocity(self, command: Any) -> Any:
         """A new array: ``command`` within the joint velocity limits."""
