@@ -130,12 +130,20 @@ def downstream_limits() -> dict[str, Any]:
     return {
         "base_velocity": LIMITS.base_velocity.tolist(),
         "base_acceleration": LIMITS.base_acceleration.tolist(),
+        "wheel_speed": float(LIMITS.wheel_speed),
+        "effective_track": float(LIMITS.effective_track),
         "arm_velocity": LIMITS.arm_velocity.tolist(),
+        "arm_acceleration": LIMITS.arm_acceleration.tolist(),
         "arm_lower": LIMITS.arm_lower.tolist(),
         "arm_upper": LIMITS.arm_upper.tolist(),
-        "order": "base: clip to velocity box, then rate-limit by acceleration * control_dt; "
-        "arm: clip to velocity limits, integrate into a position reference clipped to "
-        "[arm_lower, arm_upper]",
+        "base_time_constant": float(LIMITS.base_time_constant),
+        "arm_time_constant": float(LIMITS.arm_time_constant),
+        "order": "base: clip to velocity box, scale into the wheel budget "
+        "|v| + |omega| effective_track/2 <= wheel_speed (radius kept), rate-limit by "
+        "acceleration * control_dt (yaw rate first, within the budget); arm: clip to velocity "
+        "limits, rate-limit by arm_acceleration * control_dt; both through a first-order lag "
+        "(time constants); the arm's lagged velocity integrates into a position reference "
+        "clipped to [arm_lower, arm_upper] (decentral.actuation.actuate)",
     }
 
 

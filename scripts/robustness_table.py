@@ -20,43 +20,7 @@ import argparse
 import json
 from pathlib import Path
 
-import pandas as pd
-
-import decentral as dc
-
-
-def summarise(*results: str | Path) -> pd.DataFrame:
-    df = pd.concat([dc.load_results(r) for r in results], ignore_index=True)
-    df["run"] = df["controller"]
-    df["controller"] = df["controller"].str.split("@").str[0]
-    ok = df[df["status"] == "ok"]
-    rows = []
-    for (controller, condition), g in ok.groupby(["controller", "condition"], sort=True):
-        gap = g["gap_to_optimum"].astype(float)
-        per_run = g.groupby("run")["gap_to_optimum"].mean()
-        cell = df[(df.controller == controller) & (df.condition == condition)]
-        row = {
-            "controller": controller,
-            "condition": condition,
-            "runs": g["run"].nunique(),
-            "episodes": len(g),
-            "failed": int((cell["status"] != "ok").sum()),
-            "run_mean_min": per_run.min(),
-            "run_mean_max": per_run.max(),
-            "gap_mean": gap.mean(),
-            "gap_median": gap.median(),
-            "gap_p90": gap.quantile(0.9),
-            "gap_max": gap.max(),
-            "reached_optimum": g["reached_optimum"].astype(float).mean(),
-            "success": g["success"].astype(float).mean(),
-        }
-        if "fdi_detected_at_sum" in g and g["fdi_alarm_sum"].notna().all():
-            alarmed = g["fdi_alarm_sum"].astype(float) > 0
-            row["fdi_alarm_episodes"] = int(alarmed.sum())
-            detected = g.loc[alarmed, "fdi_detected_at_sum"].astype(float)
-            row["fdi_detected_at_median"] = detected.median() if len(detected) else float("nan")
-        rows.append(row)
-    return pd.DataFrame(rows)
+from decentral.tables import summarise
 
 
 def main() -> None:
