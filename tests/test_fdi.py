@@ -82,9 +82,10 @@ def test_the_episode_sums_report_the_detection_time():
     assert stats["fdi_first_alarm_sum"] == 1
     assert 0 < stats["fdi_detected_at_sum"] < 1.0
     before = stats["fdi_detected_at_sum"] / 0.05  # steps before the alarm
-    # in alarm from the detection on, and the base's health 0 from then
+    # in alarm from the detection on; the base's forward DOF declared dead then or within
+    # 0.25 s (at 1.5 m/s^2 its excitation builds slower than the yaw rate's)
     assert stats["fdi_alarm_sum"] == pytest.approx(60 - before)
-    assert stats["fdi_health_base_v_sum"] == pytest.approx(before)
+    assert before <= stats["fdi_health_base_v_sum"] <= before + 5
 
 
 @pytest.mark.parametrize(

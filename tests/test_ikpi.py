@@ -22,16 +22,26 @@ def test_decentralized_pair_with_disabled_arm_reaches_the_geometric_optimum(labe
 def test_base_never_drives_sideways_under_ikpi():
     import numpy as np
 
-    result = run_episode(build_team("ikpi-centralized"), PAPER_TARGETS["p3"], duration=10.0)
-    pose = result.trace.base_pose
-    step = np.diff(pose[:, :2], axis=0)
-    yaw = 0.5 * (pose[1:, 2] + pose[:-1, 2])
-    lateral = -np.sin(yaw) * step[:, 0] + np.cos(yaw) * step[:, 1]
-    travel = np.linalg.norm(step, axis=1)
-    # a path without side slip whose heading sweeps dyaw within a step has a chord within
-    # dyaw / 2 of the mid heading (the servos' set-points ramp, so the turn rate varies)
-    sweep = np.abs(np.diff(pose[:, 2]))
-    assert np.all(np.abs(lateral) <= (0.01 + 0.5 * sweep) * travel + 1e-6)
+    from decentral.world import World
+
+    world = World("nominal")
+    sim, velocities = world.simulator, []
+    plain_step = sim.step
+
+    def step(*args, **kwargs):  # the base's velocity in its own frame after each step
+        out = plain_step(*args, **kwargs)
+        vx, vy, yaw = sim.data.qvel[0], sim.data.qvel[1], sim.data.qpos[2]
+        velocities.append(
+            (np.cos(yaw) * vx + np.sin(yaw) * vy, -np.sin(yaw) * vx + np.cos(yaw) * vy)
+        )
+        return out
+
+    sim.step = step
+    run_episode(build_team("ikpi-centralized"), PAPER_TARGETS["p3"], duration=10.0, world=world)
+    forward, lateral = np.abs(np.array(velocities)).T
+    assert forward.max() > 0.3
+    # the no-slip servo acts once per physics step: creep below 0.5 % (kinematic docstring)
+    assert lateral.max() <= 5e-3 * forward.max()
 
 
 def test_an_ik_solver_failure_is_counted_and_the_episode_goes_on(monkeypatch):
