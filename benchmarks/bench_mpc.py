@@ -5,15 +5,17 @@
     python benchmarks/bench_mpc.py --solvers rti-osqp ipopt --duration 8 --compile-time
 
 For every MPC (centralized; decentralized = base + arm MPC, timed together as one control
-step) and every solver -- the RTI solver twice, compiled (generated C) and interpreted
-(casadi's virtual machine) -- it runs one nominal episode per target and times each control
+step) and every solver -- each RTI solver twice, compiled (generated C) and interpreted
+(casadi's virtual machine): ``rti-osqp`` (the default: OSQP on the sparse QP) and
+``rti-hpipm`` (HPIPM's Riccati-based interior point on the QP's stage structure) -- it runs
+one nominal episode per target and times each control
 step: the **whole step** (``act``) and, for the RTI, its two phases -- the **feedback**
 phase (observation to command, the latency a robot sees) and the **preparation** of the next
 step (linearisation of what the measurement does not touch). Times are wall-clock (what a
 real-time loop sees; inflated when the machine is shared) and process CPU time (robust to
-other load). It prints medians and 95th percentiles, then the compiled path's feedback and
-whole-step medians against the goals (0.3 ms, 0.6 ms) as ratios to the interpreted path and
-to ipopt in the same run, and checks that both paths end at the same distances.
+other load). It prints medians and 95th percentiles, then each RTI solver's compiled feedback
+and whole-step medians against the goals (0.3 ms, 0.6 ms) as ratios to its interpreted path
+and to ipopt in the same run, and checks that both paths end at the same distances.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from decentral.interface import Team
 from decentral.runner import run_episode
 
 TARGETS = {"p1": (0.4, -0.6, 0.5), "p2": (0.3, 2.0, 0.7), "p3": (-2.0, -1.0, 0.4)}
-SOLVERS = ("rti-osqp", "fatrop", "ipopt")
+SOLVERS = ("rti-osqp", "rti-hpipm", "fatrop", "ipopt")
 MPCS = {
     "centralized": lambda solver, path: [CentralizedMPC(solver=solver, compiled=path)],
     "decentralized": lambda solver, path: decentralized_mpc(solver=solver, compiled=path),
@@ -202,6 +204,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  final distances, compiled vs interpreted: largest difference {gap:.1e} m")
             if args.compile_time:
                 print(f"  build with an empty cache: {compile_time(mpc, solver):.1f} s")
+        rtis = [s for s in args.solvers if (mpc, f"{s} C") in results]
+        for other in rtis[1:]:
+            a, b = results[mpc, f"{rtis[0]} C"], results[mpc, f"{other} C"]
+            gap = max(abs(x - y) for x, y in zip(a["finals"], b["finals"], strict=True))
+            print(
+                f"{mpc} {other} vs {rtis[0]}, compiled: step CPU median "
+                f"{b['step_cpu']:.3f} vs {a['step_cpu']:.3f} ms (p95 {b['step_cpu_p95']:.2f} vs "
+                f"{a['step_cpu_p95']:.2f}), feedback {b['feedback_cpu']:.3f} vs "
+                f"{a['feedback_cpu']:.3f} ms; final distances differ by at most {gap:.1e} m"
+            )
     return 0
 
 

@@ -8,10 +8,18 @@ import sys
 import textwrap
 import warnings
 
+import casadi
 import numpy as np
 import pytest
 
-from decentral.controllers.mpc import CentralizedMPC, compiled, problems
+from decentral.controllers.mpc import (
+    CentralizedMPC,
+    compiled,
+    decentralized_mpc,
+    problems,
+    rti,
+    structured,
+)
 from decentral.controllers.mpc.ocp import MultipleShootingOCP, SolverOptions
 from decentral.interface import Task, Team
 from decentral.observability import Observation, get_observation_set
@@ -238,3 +246,124 @@ def test_controllers_come_and_go(cache):
     )
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, timeout=300)
     assert done.returncode == 0, done.stderr.decode()[-500:]
+
+
+# --- HPIPM on the QP's stage structure (rti-hpipm) ---------------------------------------
+@pytest.mark.parametrize("name", sorted(TARGETS))
+def test_hpipm_compiled_and_interpreted_closed_loops_agree(cache, name):
+    fast = CentralizedMPC(solver="rti-hpipm", compiled=True)
+    assert fast.ocp.compiled and isinstance(fast.ocp.rti, rti.HpipmRTI)
+    a = run_episode(Team([fast]), TARGETS[name], "nominal", duration=DURATION)
+    slow = CentralizedMPC(solver="rti-hpipm", compiled=False)
+    assert not slow.ocp.compiled and isinstance(slow.ocp.rti, rti.HpipmRTI)
+    b = run_episode(Team([slow]), TARGETS[name], "nominal", duration=DURATION)
+    assert a.status == b.status == "ok"
+    assert abs(a.metrics["final_distance"] - b.metrics["final_distance"]) <= 1e-6
+    for agent in ("base", "arm"):
+        np.testing.assert_allclose(
+            a.trace.commands[agent], b.trace.commands[agent], rtol=0, atol=1e-12
+        )
+    assert a.controller_stats["solver_failures_sum"] == 0
+    assert a.controller_stats["iterations_sum"] > 0  # HPIPM's own count
+
+
+def test_hpipm_solves_the_qp_osqp_solves(cache):
+    """One RTI QP mid-approach (p3, after 1 s), solved by both paths and by qpOASES (an
+    active-set method, exact to rounding) as the reference: HPIPM's step is feasible to 1e-9
+    and optimal to 1e-7 of the cost, OSQP's (eps 1e-4) to 1e-3; their first commands agree
+    to a few mrad/s. (The QP is flat in some directions: steps of equal cost differ more.)"""
+    controllers = {}
+    for solver in ("rti-osqp", "rti-hpipm"):
+        controllers[solver] = CentralizedMPC(solver=solver, compiled=True)
+        run_episode(Team([controllers[solver]]), TARGETS["p3"], duration=1.0)
+    ocp = controllers["rti-osqp"].ocp
+    w0 = controllers["rti-osqp"].plan.copy()
+    p = np.concatenate([TARGETS["p3"], np.zeros(3)])
+    lbw, ubw = ocp.lbw.copy(), ocp.ubw.copy()
+    lbw[: ocp.nz] = ubw[: ocp.nz] = w0[: ocp.nz]
+    ocp._give_way(w0[: ocp.nz], lbw, ubw)
+    hess, grad, jac_g, gv = ocp.qp_data(w0, p)
+    reference_qp = casadi.conic(
+        "reference", "qpoases", {"h": hess.sparsity(), "a": jac_g.sparsity()},
+        {"printLevel": "none"},
+    )  # fmt: skip
+    sol = reference_qp(
+        h=hess, g=grad, a=jac_g, lba=ocp.lbg - gv, uba=ocp.ubg - gv, lbx=lbw - w0, ubx=ubw - w0
+    )
+    assert reference_qp.stats()["success"]
+    h, g = np.asarray(casadi.DM(hess).full()), np.asarray(grad).ravel()
+    a, c = np.asarray(casadi.DM(jac_g).full()), np.asarray(gv).ravel()
+
+    def cost(dw):
+        return 0.5 * dw @ h @ dw + g @ dw
+
+    best = cost(np.asarray(sol["x"]).ravel())
+    w_osqp, ok_osqp, _ = ocp.solve(w0, p)
+    w_hpipm, ok_hpipm, iterations = controllers["rti-hpipm"].ocp.solve(w0, p)
+    assert ok_osqp and ok_hpipm and 0 < iterations <= 50
+    dw = controllers["rti-hpipm"].ocp.rti.hpipm.dw
+    rows = a @ dw + c
+    assert np.all(rows >= ocp.lbg - 1e-9) and np.all(rows <= ocp.ubg + 1e-9)
+    assert np.all(w0 + dw >= lbw - 1e-9) and np.all(w0 + dw <= ubw + 1e-9)
+    assert cost(dw) - best <= 1e-7 * abs(best)
+    assert cost(w_osqp - w0) - best <= 1e-3 * abs(best)
+    u = slice(ocp.nz, ocp.nz + ocp.nu)
+    assert np.max(np.abs(w_hpipm[u] - w_osqp[u])) <= 5e-3
+
+
+@pytest.mark.parametrize("pair", [False, True])
+def test_hpipm_and_osqp_reach_the_same_targets(cache, pair):
+    """The closed loop of the HPIPM path against the default's: both reach p1-p3 in 10 s,
+    their final distances within a millimetre of each other."""
+    for target in TARGETS.values():
+        finals = []
+        for solver in ("rti-osqp", "rti-hpipm"):
+            controllers = (
+                decentralized_mpc(solver=solver) if pair else [CentralizedMPC(solver=solver)]
+            )
+            result = run_episode(Team(controllers), target, "nominal", duration=10.0)
+            assert result.status == "ok"
+            assert sum(v for k, v in result.controller_stats.items() if "failures" in k) == 0
+            finals.append(result.metrics["final_distance"])
+        assert max(finals) <= 0.01 and abs(finals[0] - finals[1]) <= 1e-3, finals
+
+
+def test_hpipm_keeps_frozen_commands_and_copies_get_their_own_workspace(cache):
+    import copy
+
+    controller = CentralizedMPC(solver="rti-hpipm", horizon=5)
+    lower, upper = -np.ones(9), np.ones(9)
+    lower[3] = upper[3] = 0.0
+    controller.ocp.set_command_bounds(lower, upper)
+    twin = copy.deepcopy(controller)
+    assert twin.ocp.rti.hpipm is not controller.ocp.rti.hpipm
+    for c in (controller, twin):
+        c.reset(Task(np.array([1.0, 0.5, 0.6]), 0.05, 1.0))
+    outs = [c.act(_obs(c, _signals((1.0, 0.5, 0.6)))) for c in (controller, twin)]
+    assert outs[0]["arm"][1] == 0.0 and controller.status()["solver_failures"] == 0
+    np.testing.assert_array_equal(outs[0]["arm"], outs[1]["arm"])
+    assert np.all(controller.predicted()[0][:, 3] == 0.0)
+
+
+def test_a_qp_without_stage_structure_is_refused():
+    problem = problems.whole_body_problem(problems.Weights(), horizon=3, step=0.1)
+    ocp = MultipleShootingOCP(problem, SolverOptions(compiled=False))
+    f = ocp.rti.f
+    dense = casadi.Sparsity.dense(ocp.nw, ocp.nw)  # a Hessian coupling every stage
+    values = np.ones(f.a_sparsity.nnz())
+    with pytest.raises(structured.StructureError, match="couples two stages"):
+        structured.StageLayout(
+            ocp.N, ocp.nx, ocp.nz, ocp.nu, 11, dense, f.a_sparsity, values, ocp.lbw, ocp.ubw
+        )
+
+
+def test_without_a_compiler_hpipm_falls_back_to_casadis_plugin(tmp_path, monkeypatch):
+    monkeypatch.setenv("DECENTRAL_CACHE", str(tmp_path))
+    monkeypatch.setenv("DECENTRAL_CC", str(tmp_path / "no-such-cc"))
+    monkeypatch.setattr(compiled, "_issued", set())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        controller = CentralizedMPC(solver="rti-hpipm", horizon=5)
+    notices = [w for w in caught if issubclass(w.category, compiled.CompiledMPCWarning)]
+    assert len(notices) == 1 and "hpipm plug-in" in str(notices[0].message)
+    assert not isinstance(controller.ocp.rti, rti.HpipmRTI) and not controller.ocp.compiled

@@ -123,11 +123,39 @@ def _link_flags(source: str) -> list[str]:
 def library(functions: Sequence[ca.Function], name: str) -> tuple[Path, bool]:
     """``(path, compiled_now)``: the cached shared library of ``functions``, compiled first
     when it is not in the cache; :class:`CompileError` when that fails."""
-    cc, opt = compiler(), flags()
     serialized = [f.serialize() for f in functions]  # faster than generating the source
+
+    def source() -> str:
+        try:
+            return generate(functions, name)
+        except Exception as error:  # a plug-in without code generation
+            raise CompileError(f"casadi cannot generate C code for {name}: {error}") from None
+
+    return _cached(serialized, name, source, None)
+
+
+def hpipm_link_flags() -> list[str]:
+    """Include and link flags for C code calling the HPIPM (and BLASFEO) that casadi ships."""
+    for lib in ("libhpipm.so", "libblasfeo.so"):
+        if not (_CASADI_DIR / lib).exists():
+            raise CompileError(f"{lib} not found in {_CASADI_DIR}")
+    return ["-I", str(_CASADI_DIR / "include"), "-L", str(_CASADI_DIR), "-lhpipm", "-lblasfeo",
+            f"-Wl,-rpath,{_CASADI_DIR}", "-lm"]  # fmt: skip
+
+
+def library_from_source(source: str, name: str, link: Sequence[str]) -> Path:
+    """The cached shared library of a hand-written C ``source`` (linked with ``link``),
+    compiled first when it is not in the cache; :class:`CompileError` when that fails."""
+    return _cached([source, *link], name, lambda: source, list(link))[0]
+
+
+def _cached(key_parts, name: str, source, link: list[str] | None) -> tuple[Path, bool]:
+    """``(path, compiled_now)`` of the library keyed by ``key_parts``; ``source()`` gives its
+    C code when it must be compiled (``link``: its link flags, None: :func:`_link_flags`)."""
+    cc, opt = compiler(), flags()
     key = hashlib.sha256(
         "\0".join(
-            [*serialized, name, GENERATOR_VERSION, ca.__version__, cc, *opt, *_BASE_FLAGS]
+            [*key_parts, name, GENERATOR_VERSION, ca.__version__, cc, *opt, *_BASE_FLAGS]
         ).encode()
     ).hexdigest()[:20]
     directory = cache_dir()
@@ -140,11 +168,8 @@ def library(functions: Sequence[ca.Function], name: str) -> tuple[Path, bool]:
     with _locked(directory / f".{name}-{key}.lock"):
         if path.exists():  # another worker compiled it while we waited
             return path, False
-        try:
-            source = generate(functions, name)
-        except Exception as error:  # a plug-in without code generation
-            raise CompileError(f"casadi cannot generate C code for {name}: {error}") from None
-        _compile(source, name, directory, path, [cc, *opt, *_BASE_FLAGS])
+        text = source()
+        _compile(text, name, directory, path, [cc, *opt, *_BASE_FLAGS], link)
     return path, True
 
 
@@ -168,14 +193,23 @@ def _locked(lock: Path):
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _compile(source: str, name: str, directory: Path, path: Path, compile_cmd: list[str]) -> None:
-    """Compile ``source`` into a temporary file next to ``path``, then rename it there."""
+def _compile(
+    source: str,
+    name: str,
+    directory: Path,
+    path: Path,
+    compile_cmd: list[str],
+    link: list[str] | None = None,
+) -> None:
+    """Compile ``source`` into a temporary file next to ``path``, then rename it there
+    (``link``: its include and link flags; None: :func:`_link_flags`)."""
     fd, src = tempfile.mkstemp(prefix=f".{name}-", suffix=".c", dir=directory)
     tmp = src[:-2] + ".so"
     try:
         with os.fdopen(fd, "w") as out:
             out.write(source)
-        command = [*compile_cmd, src, "-o", tmp, *_link_flags(source)]
+        extra = _link_flags(source) if link is None else link
+        command = [*compile_cmd, src, "-o", tmp, *extra]
         try:
             done = subprocess.run(
                 command, capture_output=True, text=True, check=False, timeout=COMPILE_TIMEOUT

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from decentral.controllers.mpc import compiled, rti, solvers
+from decentral.controllers.mpc import compiled, rti, solvers, structured
 
 #: ``dynamics(x, u) -> x+`` over one stage
 Dynamics = Callable[[ca.SX, ca.SX], ca.SX]
@@ -200,6 +200,27 @@ class MultipleShootingOCP:
         )
         self.rti: rti.InterpretedRTI = rti.InterpretedRTI(functions)
         want = solvers.compiled_default() if options.compiled is None else options.compiled
+        if plugin == "hpipm":  # HPIPM called directly on the stage structure
+            try:
+                a_values = ca.Function("mpc_jacobian_g", [self.w], [jac_g])(np.zeros(self.nw))
+                layout = structured.StageLayout(
+                    self.N, self.nx, self.nz, self.nu, n_stage_rows, hess.sparsity(),
+                    jac_g.sparsity(), np.asarray(a_values.nonzeros()), self.lbw, self.ubw,
+                )  # fmt: skip
+                settings = structured.settings((options.overrides or {}).get("hpipm"))
+                self.rti = rti.HpipmRTI(functions, structured.HpipmQP(layout, settings), want)
+                return
+            except structured.StructureError as error:
+                compiled.notice(
+                    f"HPIPM on the stage structure unavailable ({error}); using casadi's hpipm"
+                    " plug-in"
+                )
+            except compiled.CompileError as error:
+                compiled.notice(
+                    f"compiled MPC unavailable ({error}); using the interpreted path (casadi's"
+                    " hpipm plug-in)"
+                )
+                want = False
         if want:
             try:
                 self.rti = rti.CompiledRTI(functions, f"mpc_{plugin}")

@@ -289,3 +289,71 @@ class CompiledRTI(InterpretedRTI):
             return Step(None, None, None, 0)
         x, _, lam_a, lam_x = self._qp_out
         return Step(x.copy(), lam_x.copy(), lam_a.copy(), 0)
+
+
+class HpipmRTI(InterpretedRTI):
+    """The RTI QP solved by HPIPM on its stage structure (:mod:`.structured`): the QP data as
+    generated C where it compiles (``want_compiled``), else in casadi's virtual machine -- the
+    same numbers either way -- then one C call that scatters it into HPIPM's stage matrices,
+    solves and gathers the step."""
+
+    def __init__(self, functions: RTIFunctions, qp, want_compiled: bool) -> None:
+        super().__init__(functions)
+        self.hpipm = qp
+        self.compiled = False
+        self.compiled_now = False
+        self._data_vm: ca.Function | None = None
+        nw, ng = functions.nw, functions.ng
+        nh, na = functions.h_sparsity.nnz(), functions.a_sparsity.nnz()
+        self._qp_in = [np.zeros(n) for n in (nh, nw, na, ng, ng, nw, nw)]
+        self._want = want_compiled
+        if want_compiled:
+            try:
+                loaded, self.compiled_now = compiled.load(
+                    [functions.prepare, functions.feedback_function()], "mpc_hpipm_data"
+                )
+            except compiled.CompileError as error:
+                compiled.notice(f"compiled MPC unavailable ({error}); using the interpreted path")
+            else:
+                self._prepare, self._data = loaded
+                self.compiled = True
+
+    def __deepcopy__(self, memo: dict) -> HpipmRTI:
+        """A copy with its own HPIPM workspace."""
+        from decentral.controllers.mpc import structured
+
+        new = HpipmRTI(
+            self.f, structured.HpipmQP(self.hpipm.layout, self.hpipm.settings), self._want
+        )
+        new._fixed = np.array(self._fixed, dtype=float) if self.compiled else self._fixed
+        new._w = None if self._w is None else self._w.copy()
+        return new
+
+    def prepare(self, w: np.ndarray) -> None:
+        if not self.compiled:
+            super().prepare(w)
+            return
+        w = np.ascontiguousarray(w, dtype=float)
+        fixed = np.empty(self.f.n_fixed)
+        if self._prepare([w], [fixed]):
+            raise RuntimeError("compiled MPC preparation failed")
+        self._fixed = fixed
+        self._w = w[self.f.nz :].copy()
+
+    def feedback(self, w, p, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> Step:
+        qp_in = self._qp_in
+        if self.compiled:
+            args = [np.ascontiguousarray(a, dtype=float) for a in (w, p)]
+            args += [self._fixed]
+            args += [np.ascontiguousarray(a, dtype=float) for a in (lbw, ubw, lbg, ubg)]
+            if self._data(args, qp_in):
+                raise RuntimeError("compiled MPC feedback data failed")
+        else:
+            if self._data_vm is None:
+                self._data_vm = self.f.feedback_function()
+            out = self._data_vm(w, p, self._fixed, lbw, ubw, lbg, ubg)
+            for target, value in zip(qp_in, out, strict=True):
+                target[:] = value.nonzeros()
+        if self.hpipm.solve(*qp_in):  # 0: solved; max iterations, min step, NaN: not
+            return Step(None, None, None, int(self.hpipm.stats[0]))
+        return Step(self.hpipm.dw.copy(), lam_x0, lam_a0, int(self.hpipm.stats[0]))
