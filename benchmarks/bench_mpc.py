@@ -6,8 +6,8 @@
 
 For every MPC (centralized; decentralized = base + arm MPC, timed together as one control
 step) and every solver -- each RTI solver twice, compiled (generated C) and interpreted
-(casadi's virtual machine): ``rti-osqp`` (the default: OSQP on the sparse QP) and
-``rti-hpipm`` (HPIPM's Riccati-based interior point on the QP's stage structure) -- it runs
+(casadi's virtual machine): ``rti-hpipm`` (the default: HPIPM's Riccati-based interior point
+on the QP's stage structure) and ``rti-osqp`` (OSQP on the sparse QP) -- it runs
 one nominal episode per target and times each control
 step: the **whole step** (``act``) and, for the RTI, its two phases -- the **feedback**
 phase (observation to command, the latency a robot sees) and the **preparation** of the next
@@ -33,7 +33,7 @@ from decentral.interface import Team
 from decentral.runner import run_episode
 
 TARGETS = {"p1": (0.4, -0.6, 0.5), "p2": (0.3, 2.0, 0.7), "p3": (-2.0, -1.0, 0.4)}
-SOLVERS = ("rti-osqp", "rti-hpipm", "fatrop", "ipopt")
+SOLVERS = ("rti-hpipm", "rti-osqp", "fatrop", "ipopt")
 MPCS = {
     "centralized": lambda solver, path: [CentralizedMPC(solver=solver, compiled=path)],
     "decentralized": lambda solver, path: decentralized_mpc(solver=solver, compiled=path),

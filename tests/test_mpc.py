@@ -242,7 +242,9 @@ def test_ipopt_option_reaches_p1():
 
 @pytest.mark.parametrize("solver", ["simplex", "rti-", "rti-no-such-qp", None])
 def test_unknown_solver_is_a_config_error_listing_the_accepted_names(solver):
-    with pytest.raises(ConfigError, match=r"unknown MPC solver .*accepted: rti-osqp, .*ipopt"):
+    with pytest.raises(
+        ConfigError, match=r"unknown MPC solver .*accepted: rti-hpipm, rti-osqp, .*ipopt"
+    ):
         CentralizedMPC(solver=solver)
     with pytest.raises(ConfigError, match="unknown MPC solver"):
         SolverOptions(solver)

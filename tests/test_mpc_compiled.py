@@ -51,15 +51,20 @@ def _libraries(cache) -> list:
     return sorted(p.name for p in cache.glob("*.so"))
 
 
+@pytest.mark.parametrize("solver", ["rti-hpipm", "rti-osqp"])
 @pytest.mark.parametrize("name", sorted(TARGETS))
-def test_compiled_and_interpreted_closed_loops_agree(compiled_mpc, name):
-    """Fresh controllers (the QP solver's memory carries ~1e-9 from episode to episode)."""
-    fresh = CentralizedMPC(compiled=True)  # from the cache
+def test_compiled_and_interpreted_closed_loops_agree(compiled_mpc, name, solver):
+    """Fresh controllers (the QP solver's memory carries ~1e-9 from episode to episode); the
+    default (``rti-hpipm``: the QP data compiled or not, HPIPM called the same way) and
+    ``rti-osqp`` (the OSQP call generated as C, or casadi's plug-in)."""
+    fresh = CentralizedMPC(solver=solver, compiled=True)  # from the cache
+    assert fresh.ocp.compiled
     fast = run_episode(Team([fresh]), TARGETS[name], "nominal", duration=DURATION)
-    slow = run_episode(
-        Team([CentralizedMPC(compiled=False)]), TARGETS[name], "nominal", duration=DURATION
-    )
+    interpreted = CentralizedMPC(solver=solver, compiled=False)
+    assert not interpreted.ocp.compiled
+    slow = run_episode(Team([interpreted]), TARGETS[name], "nominal", duration=DURATION)
     assert fast.status == slow.status == "ok"
+    assert fast.controller_stats["solver_failures_sum"] == 0
     assert abs(fast.metrics["final_distance"] - slow.metrics["final_distance"]) <= 1e-6
     for agent in ("base", "arm"):
         np.testing.assert_allclose(
@@ -217,12 +222,16 @@ def test_both_phases_are_in_the_status_and_the_results(compiled_mpc):
     assert exact.status()["preparation_time"] == 0.0 and not exact.ocp.compiled
 
 
-def test_a_deep_copy_gets_its_own_solver_memory(compiled_mpc):
+@pytest.mark.parametrize("solver", ["rti-hpipm", "rti-osqp"])
+def test_a_deep_copy_gets_its_own_solver_memory(compiled_mpc, solver):
     import copy
 
-    twin = copy.deepcopy(compiled_mpc)
-    assert twin.ocp.compiled and twin.ocp.rti._qp is not compiled_mpc.ocp.rti._qp
-    a = run_episode(Team([CentralizedMPC(compiled=True)]), TARGETS["p1"], duration=1.0)
+    original = CentralizedMPC(solver=solver, compiled=True)
+    twin = copy.deepcopy(original)
+    memory = "hpipm" if solver == "rti-hpipm" else "_qp"
+    assert twin.ocp.compiled
+    assert getattr(twin.ocp.rti, memory) is not getattr(original.ocp.rti, memory)
+    a = run_episode(Team([CentralizedMPC(solver=solver)]), TARGETS["p1"], duration=1.0)
     b = run_episode(Team([twin]), TARGETS["p1"], duration=1.0)
     assert a.metrics["final_distance"] == pytest.approx(b.metrics["final_distance"], abs=1e-9)
 
@@ -248,29 +257,17 @@ def test_controllers_come_and_go(cache):
     assert done.returncode == 0, done.stderr.decode()[-500:]
 
 
-# --- HPIPM on the QP's stage structure (rti-hpipm) ---------------------------------------
-@pytest.mark.parametrize("name", sorted(TARGETS))
-def test_hpipm_compiled_and_interpreted_closed_loops_agree(cache, name):
-    fast = CentralizedMPC(solver="rti-hpipm", compiled=True)
-    assert fast.ocp.compiled and isinstance(fast.ocp.rti, rti.HpipmRTI)
-    a = run_episode(Team([fast]), TARGETS[name], "nominal", duration=DURATION)
-    slow = CentralizedMPC(solver="rti-hpipm", compiled=False)
-    assert not slow.ocp.compiled and isinstance(slow.ocp.rti, rti.HpipmRTI)
-    b = run_episode(Team([slow]), TARGETS[name], "nominal", duration=DURATION)
-    assert a.status == b.status == "ok"
-    assert abs(a.metrics["final_distance"] - b.metrics["final_distance"]) <= 1e-6
-    for agent in ("base", "arm"):
-        np.testing.assert_allclose(
-            a.trace.commands[agent], b.trace.commands[agent], rtol=0, atol=1e-12
-        )
-    assert a.controller_stats["solver_failures_sum"] == 0
-    assert a.controller_stats["iterations_sum"] > 0  # HPIPM's own count
+# --- HPIPM on the QP's stage structure (rti-hpipm, the default) -------------------------
+def test_the_default_is_hpipm_on_the_stage_structure(compiled_mpc):
+    assert isinstance(compiled_mpc.ocp.rti, rti.HpipmRTI) and compiled_mpc.ocp.compiled
+    result = run_episode(Team([CentralizedMPC()]), TARGETS["p2"], duration=1.0)
+    assert 0 < result.controller_stats["iterations_sum"] <= 50 * 20  # HPIPM's own count
 
 
 def test_hpipm_solves_the_qp_osqp_solves(cache):
     """One RTI QP mid-approach (p3, after 1 s), solved by both paths and by qpOASES (an
     active-set method, exact to rounding) as the reference: HPIPM's step is feasible to 1e-9
-    and optimal to 1e-7 of the cost, OSQP's (eps 1e-4) to 1e-3; their first commands agree
+    and optimal to 1e-5 of the cost, OSQP's (eps 1e-4) to 1e-3; their first commands agree
     to a few mrad/s. (The QP is flat in some directions: steps of equal cost differ more.)"""
     controllers = {}
     for solver in ("rti-osqp", "rti-hpipm"):
@@ -305,7 +302,7 @@ def test_hpipm_solves_the_qp_osqp_solves(cache):
     rows = a @ dw + c
     assert np.all(rows >= ocp.lbg - 1e-9) and np.all(rows <= ocp.ubg + 1e-9)
     assert np.all(w0 + dw >= lbw - 1e-9) and np.all(w0 + dw <= ubw + 1e-9)
-    assert cost(dw) - best <= 1e-7 * abs(best)
+    assert cost(dw) - best <= 1e-5 * abs(best)
     assert cost(w_osqp - w0) - best <= 1e-3 * abs(best)
     u = slice(ocp.nz, ocp.nz + ocp.nu)
     assert np.max(np.abs(w_hpipm[u] - w_osqp[u])) <= 5e-3

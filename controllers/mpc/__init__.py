@@ -4,7 +4,8 @@ Every MPC here solves, each control step, the multiple-shooting OCP (``docs/mpc.
 
     min  sum_{k<N} ||r(x_k, u_k, u_k - u_{k-1})||^2 + ||r_N(x_N)||^2
     s.t. x_{k+1} = f(x_k, u_k),  x_0 = observed,  u in the velocity box, x in the joint box,
-         |u_k - u_{k-1}| <= a_max * dt  (base acceleration; dt = control_dt for k = 0)
+         |u_k - u_{k-1}| <= a_max * dt  (base and joint accelerations; dt = control_dt for k = 0)
+         |v_k| + |omega_k| B/2 <= w_max  (the Husky's wheel-speed budget, as four linear rows)
 
 over ``N`` stages of ``step`` seconds, and applies the first command of its plan.
 
@@ -20,13 +21,14 @@ The package, one concern per module:
 
 * :mod:`.ocp` -- the OCP's stage-wise transcription (:class:`OCPProblem`,
   :class:`SolverOptions`, :class:`MultipleShootingOCP`);
-* :mod:`.solvers` -- the solver names (``"rti-osqp"`` default, ``"rti-<qp>"``, ``"ipopt"``,
-  ``"fatrop"``), their check and their casadi option presets;
+* :mod:`.solvers` -- the solver names (``"rti-hpipm"`` default, ``"rti-osqp"``, ``"rti-<qp>"``,
+  ``"ipopt"``, ``"fatrop"``), their check and their casadi option presets;
 * :mod:`.problems` -- the models, residuals and bounds of the three problems, and
   :class:`Weights`;
 * :mod:`.rti` -- the real-time iteration split into its preparation phase (linearisation of
   what the measurement does not touch) and feedback phase (the rest, the QP), interpreted or
   compiled;
+* :mod:`.structured` -- ``rti-hpipm``: the QP's stage structure and HPIPM called on it;
 * :mod:`.compiled` -- C code generated from the casadi Functions, compiled once per problem
   and cached on disk (``$DECENTRAL_CACHE/mpc``), loaded with ``ctypes``; the one-line
   fallback notice when there is no C compiler;

@@ -138,8 +138,8 @@ class RecedingHorizonMPC(Controller):
         levenberg: float = 0.0,
         compiled: bool | None = None,
     ) -> None:
-        """``horizon`` stages of ``step`` seconds; ``solver``: ``"rti-osqp"`` (default, fast),
-        ``"ipopt"`` (exact), ``"fatrop"`` (exact, structure-exploiting) or
+        """``horizon`` stages of ``step`` seconds; ``solver``: ``"rti-hpipm"`` (default, fast),
+        ``"rti-osqp"``, ``"ipopt"`` (exact), ``"fatrop"`` (exact, structure-exploiting) or
         ``"rti-<casadi QP plug-in>"`` (experimental), else
         :class:`~decentral.errors.ConfigError`; ``weights``: the cost (:class:`Weights`);
         ``iterations``: Gauss-Newton steps per control step (RTI solvers); ``time_limit`` [s]:

@@ -2,13 +2,18 @@
 
 ``solver`` (the MPCs' argument) is one of
 
-* ``"rti-osqp"`` (default) -- real-time iteration: one Gauss-Newton SQP step per control step
-  (``iterations=k`` for ``k``), its sparse convex QP solved by OSQP (eps 1e-4, no polishing,
-  one scaling pass; this OSQP build has no time-limit setting);
-* ``"rti-<qp>"`` -- the same with another casadi QP plug-in (``qrqp``, ``hpipm``, ...): not
+* ``"rti-hpipm"`` (default) -- real-time iteration: one Gauss-Newton SQP step per control step
+  (``iterations=k`` for ``k``), its convex QP solved by HPIPM's Riccati-based interior point
+  directly on the QP's stage structure (:mod:`.structured`; mode ``speed_abs``, at most 50
+  iterations; casadi's ``hpipm`` plug-in where that cannot be built);
+* ``"rti-osqp"`` -- the same QP solved by OSQP on its sparse KKT system (eps 1e-4, no
+  polishing, one scaling pass; this OSQP build has no time-limit setting), the default before
+  the acceleration limits entered the models, when it was the faster;
+* ``"rti-<qp>"`` -- the same with another casadi QP plug-in (``qrqp``, ``piqp``, ...): not
   tuned here, for experiments (see ``docs/mpc.md``);
 * ``"ipopt"`` -- the exact NLP solved to convergence (tol 1e-8), warm started primal and dual;
-* ``"fatrop"`` -- the same NLP with fatrop, which exploits the OCP's stage structure.
+* ``"fatrop"`` -- the same NLP with fatrop, which exploits the OCP's stage structure (it stalls
+  on the wheel-budget rows since the limits entered the models: ``docs/mpc.md``).
 
 Options passed by the user (``solver_options``) replace the preset's top-level keys, e.g.
 ``{"osqp": {...}}`` replaces the whole OSQP dictionary.
@@ -28,11 +33,11 @@ import casadi as ca
 
 from decentral.errors import ConfigError
 
-DEFAULT_SOLVER = "rti-osqp"
+DEFAULT_SOLVER = "rti-hpipm"
 RTI_PREFIX = "rti-"
 NLP_SOLVERS = ("ipopt", "fatrop")
 #: what :func:`check_solver` accepts, as the error message lists it
-ACCEPTED = (DEFAULT_SOLVER, "rti-qrqp", "rti-hpipm", "rti-<casadi QP plug-in>", *NLP_SOLVERS)
+ACCEPTED = ("rti-hpipm", "rti-osqp", "rti-qrqp", "rti-<casadi QP plug-in>", *NLP_SOLVERS)
 
 
 def is_rti(name: str) -> bool:

@@ -43,10 +43,11 @@ class StructureError(ValueError):
 
 @dataclass(frozen=True)
 class Settings:
-    """HPIPM's interior-point settings (``d_ocp_qp_ipm_arg``). The defaults: the ``balance``
-    mode, tolerances of 1e-6 (tighter than the OSQP path's eps 1e-4), at most 50 iterations."""
+    """HPIPM's interior-point settings (``d_ocp_qp_ipm_arg``). The defaults: the ``speed_abs``
+    mode (the fastest of HPIPM's four here: 1.4x ``balance``, with the same closed loops to
+    0.1 mm on p1-p3), tolerances of 1e-6, at most 50 iterations (12 typical, 20 seen)."""
 
-    mode: str = "balance"
+    mode: str = "speed_abs"
     iter_max: int = 50
     warm_start: int = 0
     pred_corr: int = 1
