@@ -6,7 +6,8 @@ change (docs/data/sim_to_sim.csv, docs/data/limits_change.csv).
     python scripts/compare_results.py results/paper-kinematic results/paper-wheeled \
         docs/data/sim_to_sim.csv --labels kinematic wheeled
 
-One row per controller x condition with each figure of ``decentral.tables.COMPARED`` for
+Each side may be several folders, comma-separated (e.g. one per controller family). One row
+per controller x condition with each figure of ``decentral.tables.COMPARED`` for
 both folders and its change (second minus first); the trained methods' runs are pooled.
 The two folders' provenance is written beside the CSV.
 """
@@ -22,17 +23,18 @@ from decentral.tables import side_by_side, summarise
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("first", type=Path, help="results folder")
-    parser.add_argument("second", type=Path, help="results folder")
+    parser.add_argument("first", help="results folder(s), comma-separated")
+    parser.add_argument("second", help="results folder(s), comma-separated")
     parser.add_argument("out", type=Path, help="the CSV to write")
     parser.add_argument("--labels", nargs=2, default=("first", "second"), metavar="LABEL")
     args = parser.parse_args()
-    table = side_by_side(summarise(args.first), summarise(args.second), tuple(args.labels))
+    first, second = ([Path(p) for p in arg.split(",")] for arg in (args.first, args.second))
+    table = side_by_side(summarise(*first), summarise(*second), tuple(args.labels))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     table.to_csv(args.out, index=False, float_format="%.5f")
     provenance = {
-        label: json.loads((folder / "provenance.json").read_text())
-        for label, folder in zip(args.labels, (args.first, args.second), strict=True)
+        label: [json.loads((folder / "provenance.json").read_text()) for folder in folders]
+        for label, folders in zip(args.labels, (first, second), strict=True)
     }
     args.out.with_suffix(".provenance.json").write_text(json.dumps(provenance, indent=2))
     print(f"wrote {args.out} ({len(table)} rows) and its provenance")
