@@ -120,3 +120,15 @@ def test_the_lag_is_the_exact_first_order_step_and_zero_turns_it_off():
 def test_clamp_is_min_of_max():
     x = np.array([-2.0, 0.5, 3.0])
     np.testing.assert_array_equal(clamp(x, -1.0, 1.0), [-1.0, 0.5, 1.0])
+
+
+def test_one_robot_and_a_batch_get_the_same_bits():
+    rng = np.random.default_rng(3)
+    n = 500
+    state = _random_state(rng, n)
+    commands = rng.uniform(-3, 3, (n, 2))
+    batch = LIMITS.clip_base(commands, state.base_command, DT)
+    one = np.array(
+        [LIMITS.clip_base(c, p, DT) for c, p in zip(commands, state.base_command, strict=True)]
+    )
+    np.testing.assert_array_equal(one, batch)

@@ -84,6 +84,8 @@ class Limits:
     def clip_base(self, command: Any, previous: Any, dt: float) -> Any:
         """``(v, omega)`` within the velocity box and the wheel budget, then within
         ``a_max dt`` of ``previous`` (which must be within both)."""
+        if isinstance(command, np.ndarray) and command.shape == (2,):
+            return self._clip_one_base(command, previous, dt)
         xp = array_module(command)
         boxed = clamp(command, -self.base_velocity, self.base_velocity)
         load = self.wheel_load(boxed)
@@ -91,6 +93,24 @@ class Limits:
             boxed * (self.wheel_speed / xp.maximum(load, self.wheel_speed + 0.0 * load))[..., None]
         )
         return self._ramp_within_budget(target, previous, dt)
+
+    def _clip_one_base(self, command: np.ndarray, previous: Any, dt: float) -> np.ndarray:
+        """:meth:`clip_base` for one robot on Python floats: the same operations in the same
+        order (so the same bits) without numpy's per-call overhead, which would cost as much
+        as a physics step."""
+        (v_max, w_max), (a_v, a_w) = self.base_velocity.tolist(), self.base_acceleration.tolist()
+        w_speed, half = float(self.wheel_speed), float(self.effective_track) / 2
+        v = min(max(float(command[0]), -v_max), v_max)
+        w = min(max(float(command[1]), -w_max), w_max)
+        scale = w_speed / max(abs(v) + abs(w) * half, w_speed)
+        v, w = v * scale, w * scale
+        v0, w0 = float(previous[0]), float(previous[1])
+        dv, dw = a_v * dt, a_w * dt
+        w_cap = (w_speed - max(abs(v0) - dv, 0.0)) / half
+        w = min(max(min(max(w, w0 - dw), w0 + dw), -w_cap), w_cap)
+        room = w_speed - abs(w) * half
+        v = min(max(v, max(v0 - dv, -room)), min(v0 + dv, room))
+        return np.array([v, w])
 
     def _ramp_within_budget(self, target: Any, previous: Any, dt: float) -> Any:
         """The step from ``previous`` towards ``target`` (both inside the budget) that keeps
