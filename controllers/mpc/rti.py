@@ -243,6 +243,16 @@ class InterpretedRTI:
         )
 
 
+def _compiled_prepare(prepare, functions: RTIFunctions, w: np.ndarray):
+    """The preparation phase through the generated C ``prepare``: its fixed QP data and the
+    non-state part of ``w`` the feedback phase starts from."""
+    w = np.ascontiguousarray(w, dtype=float)
+    fixed = np.empty(functions.n_fixed)
+    if prepare([w], [fixed]):
+        raise RuntimeError("compiled MPC preparation failed")
+    return fixed, w[functions.nz :].copy()
+
+
 class CompiledRTI(InterpretedRTI):
     """The phases as generated C (:mod:`.compiled`): the preparation one C call, the feedback
     two (its QP data, then the QP solver on this controller's own solver memory)."""
@@ -270,12 +280,7 @@ class CompiledRTI(InterpretedRTI):
         return new
 
     def prepare(self, w: np.ndarray) -> None:
-        w = np.ascontiguousarray(w, dtype=float)
-        fixed = np.empty(self.f.n_fixed)
-        if self._prepare([w], [fixed]):
-            raise RuntimeError("compiled MPC preparation failed")
-        self._fixed = fixed
-        self._w = w[self.f.nz :].copy()
+        self._fixed, self._w = _compiled_prepare(self._prepare, self.f, w)
 
     def feedback(self, w, p, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> Step:
         args = [np.ascontiguousarray(a, dtype=float) for a in (w, p)]
@@ -333,12 +338,7 @@ class HpipmRTI(InterpretedRTI):
         if not self.compiled:
             super().prepare(w)
             return
-        w = np.ascontiguousarray(w, dtype=float)
-        fixed = np.empty(self.f.n_fixed)
-        if self._prepare([w], [fixed]):
-            raise RuntimeError("compiled MPC preparation failed")
-        self._fixed = fixed
-        self._w = w[self.f.nz :].copy()
+        self._fixed, self._w = _compiled_prepare(self._prepare, self.f, w)
 
     def feedback(self, w, p, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> Step:
         qp_in = self._qp_in
