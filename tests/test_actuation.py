@@ -132,3 +132,20 @@ def test_one_robot_and_a_batch_get_the_same_bits():
         [LIMITS.clip_base(c, p, DT) for c, p in zip(commands, state.base_command, strict=True)]
     )
     np.testing.assert_array_equal(one, batch)
+
+
+def test_a_command_no_limit_binds_passes_bit_for_bit():
+    rng = np.random.default_rng(1)
+    passed = 0
+    for _ in range(3000):
+        previous = LIMITS.clip_base(rng.normal(size=2), np.zeros(2), 10.0)
+        u = previous + 0.01 * rng.normal(size=2)
+        inside = (
+            np.all(np.abs(u) <= LIMITS.base_velocity)
+            and LIMITS.wheel_load(u) <= LIMITS.wheel_speed
+            and np.all(np.abs(u - previous) <= LIMITS.base_acceleration * DT)
+        )
+        if inside:
+            np.testing.assert_array_equal(LIMITS.clip_base(u, previous, DT), u)
+            passed += 1
+    assert passed > 1000

@@ -409,16 +409,3 @@ def test_command_bounds_can_freeze_a_command_on_every_stage():
     assert out["arm"][1] == 0.0
     u, _ = controller.predicted()
     assert np.all(u[:, 3] == 0.0) and np.all(np.abs(u) <= 1.0 + 1e-9)
-
-
-def test_the_controllers_base_clip_is_clip_base():
-    """The controllers' shortcut for a command no limit binds gives what ``clip_base`` gives."""
-    from decentral.controllers.mpc.controller import _clip_base
-
-    rng = np.random.default_rng(1)
-    for i in range(3000):
-        previous = LIMITS.clip_base(rng.normal(size=2), np.zeros(2), 10.0)
-        u = previous + 0.1 * rng.normal(size=2) if i % 2 else 1.5 * rng.normal(size=2)
-        np.testing.assert_array_equal(
-            _clip_base(u, previous, 0.05), LIMITS.clip_base(u, previous, 0.05)
-        )

@@ -46,23 +46,6 @@ from decentral.robot import LIMITS
 from decentral.world import DEFAULT_CONTROL_DT
 
 
-def _clip_base(u: np.ndarray, previous: np.ndarray, dt: float) -> np.ndarray:
-    """``LIMITS.clip_base(u, previous, dt)``, without its few dozen array operations (0.1-0.2
-    ms) when no limit binds: a command inside the velocity box, the wheel budget and the
-    acceleration window around ``previous`` comes back as it is, as from ``clip_base``."""
-    v, w = float(u[0]), float(u[1])
-    (v_max, w_max), (a_v, a_w) = LIMITS.base_velocity, LIMITS.base_acceleration * dt
-    if (
-        abs(v) <= v_max
-        and abs(w) <= w_max
-        and abs(v) + abs(w) * (LIMITS.effective_track / 2) <= LIMITS.wheel_speed
-        and abs(v - float(previous[0])) <= a_v
-        and abs(w - float(previous[1])) <= a_w
-    ):
-        return np.array([v, w])
-    return LIMITS.clip_base(u, previous, dt)
-
-
 def _resample(values: np.ndarray, fraction: float) -> np.ndarray:
     """Rows of a stage trajectory read ``fraction`` stages later (linear, last row held):
     ``np.interp`` per column (the reference :class:`_Shift` reproduces bit for bit)."""
@@ -381,7 +364,7 @@ class CentralizedMPC(RecedingHorizonMPC):
 
     def _limit(self, u):
         u = super()._limit(u)
-        u[:2] = _clip_base(u[:2], self.u_last[:2], self.control_dt)
+        u[:2] = LIMITS.clip_base(u[:2], self.u_last[:2], self.control_dt)
         u[2:] = LIMITS.clip_arm(u[2:], self.u_last[2:], self.control_dt)
         return u
 
@@ -409,7 +392,7 @@ class BaseMPC(RecedingHorizonMPC):
         return problems.command_change_limit(control_dt, arm=False)
 
     def _limit(self, u):
-        return _clip_base(super()._limit(u), self.u_last, self.control_dt)
+        return LIMITS.clip_base(super()._limit(u), self.u_last, self.control_dt)
 
 
 class HeightArmMPC(RecedingHorizonMPC):
