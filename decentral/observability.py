@@ -134,3 +134,37 @@ register_observation_set(
         "the paper's local sets: base pose / arm joints, plus end effector and target",
     )
 )
+
+# The observability ladder (issue 14): sets between ``local`` and ``global``, each one step
+# more or less information than the paper's local sets, to measure what each agent must see.
+_LOCAL_BASE = ("base_pose", "ee_pos", "target")
+_LOCAL_ARM = ("arm_q", "arm_qd", "ee_pos", "target")
+register_observation_set(
+    ObservationSet(
+        "local-no-ee",
+        {"base": ("base_pose", "target"), "arm": ("arm_q", "arm_qd", "target")},
+        "local minus the end effector: each agent sees only its own joints and the target",
+    )
+)
+register_observation_set(
+    ObservationSet(
+        "local+arm-sees-base",
+        {"base": _LOCAL_BASE, "arm": ("base_pose", *_LOCAL_ARM)},
+        "local, and the arm also sees the base pose (x, y, yaw)",
+    )
+)
+register_observation_set(
+    ObservationSet(
+        "local+base-sees-arm",
+        {"base": ("base_pose", "arm_q", "ee_pos", "target"), "arm": _LOCAL_ARM},
+        "local, and the base also sees the arm's joint positions",
+    )
+)
+#: the ladder from least to most information (every rung a registered set)
+OBSERVABILITY_LADDER: tuple[str, ...] = (
+    "local-no-ee",
+    "local",
+    "local+arm-sees-base",
+    "local+base-sees-arm",
+    "global",
+)

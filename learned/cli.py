@@ -100,6 +100,78 @@ def _shipped_eval_every(shipped: dict) -> int:
     return int(shipped.get("eval_every") or 1_000_000)
 
 
+def observability(
+    task: Annotated[str, typer.Argument(help="reach | simple-spread | pursuit")],
+    settings: Annotated[
+        str | None,
+        typer.Option(help="comma list: k values, or observation sets for reach [default: paper's]"),
+    ] = None,
+    seeds: Annotated[str | None, typer.Option(help="1-5, 1,3 ... [default: 5; reach 3]")] = None,
+    steps: Annotated[int | None, typer.Option(help="environment steps per run")] = None,
+    evals: Annotated[int | None, typer.Option(help="evaluations on the package per run")] = None,
+    eval_episodes: Annotated[int | None, typer.Option(help="episodes per evaluation")] = None,
+    workers: Annotated[int, typer.Option(help="runs at once (0 = all cores)")] = 0,
+    backend: Annotated[str, typer.Option(help="local | ray")] = "local",
+    address: Annotated[
+        str | None, typer.Option(help="with --backend ray: a running cluster's address")
+    ] = None,
+    out: Annotated[Path, typer.Option(help="folder; a rerun resumes")] = Path("runs/observability"),
+    quick: Annotated[bool, typer.Option("--quick", help="two settings, small budget")] = False,
+) -> None:
+    """How much must each agent see? Train every observation setting over seeds, then
+    print the final-performance table; curves (CSV, PNG) and provenance go to OUT/TASK/."""
+    import os
+
+    from decentral.learned import obs_sweep
+    from decentral.learned.seeds import parse_seeds
+    from decentral.provenance import provenance
+    from decentral.storage import prepare_output_dir
+
+    spec = obs_sweep.get_task(task)
+    budget = spec.quick if quick else spec.full
+    chosen = obs_sweep.parse_settings(spec, settings, quick)
+    seed_list = tuple(parse_seeds(seeds)) if seeds is not None else budget.seeds
+    for name, value in (("--steps", steps), ("--evals", evals), ("--eval-episodes", eval_episodes)):
+        if value is not None and value < 1:
+            raise ConfigError(f"{name} must be >= 1, got {value}")
+    if task == "reach" and eval_episodes is not None and eval_episodes < 4:
+        raise ConfigError(
+            f"--eval-episodes for reach must be >= 4 (p1-p3 + random), got {eval_episodes}"
+        )
+    if workers < 0:
+        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    budget = obs_sweep.Budget(
+        chosen, seed_list, steps or budget.steps, evals or budget.evals,
+        eval_episodes or budget.eval_episodes,
+    )  # fmt: skip
+    prepare_output_dir(out / spec.name)
+    jobs = obs_sweep.jobs_for(spec, chosen, seed_list, budget, out)
+    done = sum(j.done for j in jobs)
+    if done:
+        console.print(f"resuming: {done} of {len(jobs)} runs already in {out}/{spec.name}/")
+    workers = workers or os.cpu_count() or 1
+    results = obs_sweep.run_jobs(jobs, workers, backend, address)
+    failed = {k: v["failed"] for k, v in results.items() if "failed" in v}
+    table = obs_sweep.aggregate(out, spec.name, chosen)
+    meta = provenance(
+        task=spec.name, settings=list(chosen), seeds=list(seed_list), steps=budget.steps,
+        evals=budget.evals, eval_episodes=budget.eval_episodes, quick=quick, backend=backend,
+    )  # fmt: skip
+    (out / spec.name / "provenance.json").write_text(json.dumps(meta, indent=1, default=str))
+    console.print(
+        obs_sweep.format_table(table["rows"]), highlight=False, markup=False, soft_wrap=True
+    )
+    for key, reason in failed.items():
+        console.print(f"[red]failed[/red] {key}: {reason}", markup=True, highlight=False)
+    extra = ", robustness.png" if spec.name == "reach" else ""
+    console.print(
+        f"wrote {out}/{spec.name}/ (final.csv, curves.csv, curves.png{extra}, provenance.json)"
+    )
+
+
 def register(app: typer.Typer) -> None:
-    """Add ``train`` to the ``decentral`` command."""
+    """Add ``train`` to the ``decentral`` command, and ``observability`` to its ``bench``."""
     app.command()(train)
+    for group in app.registered_groups:
+        if group.name == "bench":
+            group.typer_instance.command("observability")(observability)

@@ -58,6 +58,9 @@ class PPOConfig:
 
     #: "sarl", "marl-global" or "marl-partial"
     algo: str = "sarl"
+    #: replace the observation set of every actor of ``algo`` (e.g. a rung of
+    #: :data:`~decentral.observability.OBSERVABILITY_LADDER`); None = the method's own
+    observation_set: str | None = None
     #: seeds torch and the batched model
     seed: int = 1
     #: environment steps in total (summed over parallel envs)
@@ -110,6 +113,8 @@ class PPOConfig:
     def __post_init__(self) -> None:
         if self.algo not in ACTOR_SPLITS:
             raise ConfigError(f"unknown algorithm {self.algo!r}; accepted: {', '.join(ALGOS)}")
+        if self.observation_set is not None:
+            get_observation_set(self.observation_set)  # unknown -> one-line error
         if self.gamma is None:
             self.gamma = 0.90 if self.algo == "marl-partial" else 0.95
 
@@ -192,10 +197,12 @@ def action_scale(agents: tuple[str, ...], arm_action_scale: float) -> np.ndarray
     return np.concatenate(parts)
 
 
-def actor_specs(algo: str) -> list[ActorSpec]:
+def actor_specs(algo: str, observation_set: str | None = None) -> list[ActorSpec]:
+    """The actors of ``algo``, each on its method's set or on ``observation_set``."""
     slices = signal_slices()
     specs = []
-    for agents, set_name in ACTOR_SPLITS[algo]:
+    for agents, method_set in ACTOR_SPLITS[algo]:
+        set_name = observation_set or method_set
         layout = get_observation_set(set_name).layout(agents[0])
         obs_index = torch.cat([torch.arange(slices[s].start, slices[s].stop) for s, _ in layout])
         action_index = torch.cat(
@@ -242,7 +249,7 @@ def _learn(config: PPOConfig, callback) -> TrainResult:
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     env = BatchedReach(cfg.num_envs, cfg.model, cfg.reward, seed=cfg.seed)
-    specs = actor_specs(cfg.algo)
+    specs = actor_specs(cfg.algo, cfg.observation_set)
     actors = [
         Actor(len(s.obs_index), len(s.action_index), cfg.hidden, cfg.init_log_std) for s in specs
     ]
@@ -315,16 +322,9 @@ def _learn(config: PPOConfig, callback) -> TrainResult:
             if cfg.normalize_obs:
                 obs_rms.update(state)
 
-        with torch.no_grad():  # generalized advantage estimation
+        with torch.no_grad():
             next_value = critic(normalize(state)).squeeze(1)
-            advantages = torch.zeros_like(rew_buf)
-            last = torch.zeros(n)
-            for t in reversed(range(steps_per)):
-                nonterminal = 1.0 - done_buf[t]
-                value_next = next_value if t == steps_per - 1 else val_buf[t + 1]
-                delta = rew_buf[t] + cfg.gamma * value_next * nonterminal - val_buf[t]
-                last = delta + cfg.gamma * cfg.gae_lambda * nonterminal * last
-                advantages[t] = last
+            advantages = gae(rew_buf, val_buf, done_buf, next_value, cfg.gamma, cfg.gae_lambda)
             returns = advantages + val_buf
 
         b_obs = obs_buf.reshape(-1, STATE_SIZE)
@@ -345,24 +345,13 @@ def _learn(config: PPOConfig, callback) -> TrainResult:
                 for i, (spec, actor) in enumerate(zip(specs, actors, strict=True)):
                     dist = actor.dist(b_obs[mb][:, spec.obs_index])
                     logp = dist.log_prob(b_act[mb][:, spec.action_index]).sum(1)
-                    log_ratio = logp - b_logp[i, mb]
-                    ratio = log_ratio.exp()
-                    with torch.no_grad():
-                        approx_kl = approx_kl + ((ratio - 1) - log_ratio).mean()
-                    loss1 = -adv * ratio
-                    loss2 = -adv * torch.clamp(ratio, 1 - cfg.clip_coef, 1 + cfg.clip_coef)
-                    pg_loss = pg_loss + torch.max(loss1, loss2).mean()
+                    surrogate, kl = clipped_surrogate(logp - b_logp[i, mb], adv, cfg.clip_coef)
+                    pg_loss = pg_loss + surrogate
+                    approx_kl = approx_kl + kl
                     entropy = entropy + dist.entropy().sum(1).mean()
                 value = critic(b_obs[mb]).squeeze(1)
-                if cfg.clip_vloss:
-                    clipped = b_val[mb] + torch.clamp(
-                        value - b_val[mb], -cfg.clip_coef, cfg.clip_coef
-                    )
-                    v_loss = (
-                        0.5 * torch.max((value - b_ret[mb]) ** 2, (clipped - b_ret[mb]) ** 2).mean()
-                    )
-                else:
-                    v_loss = 0.5 * ((value - b_ret[mb]) ** 2).mean()
+                clip_v = cfg.clip_coef if cfg.clip_vloss else None
+                v_loss = value_loss(value, b_val[mb], b_ret[mb], clip_v)
                 loss = pg_loss - cfg.ent_coef * entropy + cfg.vf_coef * v_loss
                 optimizer.zero_grad()
                 loss.backward()
@@ -412,6 +401,58 @@ def _learn(config: PPOConfig, callback) -> TrainResult:
         time.perf_counter() - started - paused,
         global_step,
     )
+
+
+# --- the algorithm's pieces, shared with the discrete MAPPO of :mod:`decentral.learned.mappo`
+
+
+def gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    dones: torch.Tensor,
+    next_value: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> torch.Tensor:
+    """Generalized advantage estimates over a rollout (time first, any batch shape after).
+
+    ``A_t = delta_t + gamma lam (1 - d_t) A_{t+1}``, ``delta_t = r_t + gamma (1 - d_t)
+    V_{t+1} - V_t``; ``d_t`` marks a reset after step t (a time-out's bootstrap is already
+    folded into ``r_t``).
+    """
+    advantages = torch.zeros_like(rewards)
+    last = torch.zeros_like(next_value)
+    steps = rewards.shape[0]
+    for t in reversed(range(steps)):
+        nonterminal = 1.0 - dones[t]
+        value_next = next_value if t == steps - 1 else values[t + 1]
+        delta = rewards[t] + gamma * value_next * nonterminal - values[t]
+        last = delta + gamma * lam * nonterminal * last
+        advantages[t] = last
+    return advantages
+
+
+def clipped_surrogate(
+    log_ratio: torch.Tensor, advantages: torch.Tensor, clip: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """PPO's clipped surrogate ``-min(rho A, clip(rho, 1-eps, 1+eps) A)`` (mean) and the
+    approximate KL ``(rho - 1) - log rho`` (mean, no gradient); ``rho = exp(log_ratio)``."""
+    ratio = log_ratio.exp()
+    with torch.no_grad():
+        approx_kl = ((ratio - 1) - log_ratio).mean()
+    loss1 = -advantages * ratio
+    loss2 = -advantages * torch.clamp(ratio, 1 - clip, 1 + clip)
+    return torch.max(loss1, loss2).mean(), approx_kl
+
+
+def value_loss(
+    value: torch.Tensor, old_value: torch.Tensor, returns: torch.Tensor, clip: float | None
+) -> torch.Tensor:
+    """``0.5 (V - R)^2`` (mean), pessimistically clipped around ``old_value`` if ``clip``."""
+    if clip is None:
+        return 0.5 * ((value - returns) ** 2).mean()
+    clipped = old_value + torch.clamp(value - old_value, -clip, clip)
+    return 0.5 * torch.max((value - returns) ** 2, (clipped - returns) ** 2).mean()
 
 
 _SLICES = signal_slices()

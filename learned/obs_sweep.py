@@ -1,0 +1,625 @@
+"""The observability sweep: how much must each agent see? (the paper's first experiment)
+
+One job trains one observation *setting* with one seed and writes
+``OUT/<task>/<setting>/seed<N>/`` (``curve.csv``, ``summary.json``, the policy); a job with
+a ``summary.json`` is done, so an interrupted sweep resumes where it stopped. The tasks:
+
+* ``simple-spread`` -- setting ``k``: each agent sees its k nearest agents (mpe2, N = 10);
+* ``pursuit`` -- setting ``k``: each pursuer sees a k x k window (PettingZoo SISL);
+* ``reach`` -- setting: an observation set of
+  :data:`~decentral.observability.OBSERVABILITY_LADDER`; ``marl`` (MAPPO, one actor per
+  agent) is trained on it, then evaluated in MuJoCo in nominal and under the faults.
+
+The benchmark tasks train the discrete MAPPO of :mod:`decentral.learned.mappo` on a batched
+task and are **evaluated on the real package** at evenly spaced points of training; their
+learning curve is that evaluation's return. :func:`aggregate` gives the curves' IQM and 95 %
+interval over seeds (``curves.csv``, ``curves.png``) and the final-performance table
+(``final.csv``), with provenance (``provenance.json``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from decentral.errors import ConfigError
+
+#: the sweep's conditions for the reach task (the paper's faults)
+REACH_CONDITIONS = ("nominal", "disabled_arm", "perturbed_start")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much one sweep trains: settings x seeds, steps per run, evaluations."""
+
+    settings: tuple[Any, ...]
+    seeds: tuple[int, ...]
+    steps: int
+    #: evaluations on the real package along training (the learning curve's points)
+    evals: int
+    #: episodes per evaluation
+    eval_episodes: int
+
+
+@dataclass(frozen=True)
+class SweepTask:
+    """A task the sweep can run, with its paper-size and quick budgets."""
+
+    name: str
+    #: what a setting is, for messages and tables
+    setting: str
+    full: Budget
+    quick: Budget
+    #: the extra that installs the task's package (named when it is missing)
+    extra: str = ""
+    #: hyperparameters of the trainer for this task (overrides of its config)
+    trainer: dict[str, Any] = field(default_factory=dict)
+
+
+TASKS: dict[str, SweepTask] = {
+    "simple-spread": SweepTask(
+        "simple-spread",
+        "k (nearest agents seen)",
+        full=Budget((2, 4, 6, 8), (1, 2, 3, 4, 5), 2_000_000, 10, 20),
+        quick=Budget((2, 8), (1, 2), 200_000, 4, 10),
+        extra="marl",
+        trainer={"num_envs": 128},
+    ),
+    "pursuit": SweepTask(
+        "pursuit",
+        "k (observation range)",
+        full=Budget((7, 10, 14), (1, 2, 3, 4, 5), 400_000, 8, 4),
+        quick=Budget((7, 14), (1, 2), 40_000, 3, 2),
+        extra="marl",
+        trainer={"num_envs": 16},
+    ),
+    "reach": SweepTask(
+        "reach",
+        "observation set",
+        full=Budget(
+            ("local-no-ee", "local", "local+arm-sees-base", "local+base-sees-arm", "global"),
+            (1, 2, 3),
+            4_010_000,
+            8,
+            10,
+        ),
+        quick=Budget(("local-no-ee", "local"), (1,), 100_000, 1, 4),
+    ),
+}
+
+
+def get_task(name: str) -> SweepTask:
+    if name not in TASKS:
+        raise ConfigError(f"unknown task {name!r}; accepted: {', '.join(TASKS)}")
+    return TASKS[name]
+
+
+def parse_settings(task: SweepTask, text: str | None, quick: bool) -> tuple[Any, ...]:
+    """``"2,4,8"`` (or the budget's default) checked against what ``task`` can take."""
+    budget = task.quick if quick else task.full
+    if text is None:
+        return budget.settings
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    if not items:
+        raise ConfigError(f"--settings is empty; give e.g. {_example(task)}")
+    settings: list[Any] = []
+    for item in items:
+        if task.name == "reach":
+            from decentral.observability import get_observation_set
+
+            get_observation_set(item)  # unknown -> one-line error naming the sets
+            settings.append(item)
+            continue
+        try:
+            value = int(item)
+        except ValueError:
+            raise ConfigError(
+                f"setting {item!r} of {task.name} is not an integer {task.setting}; "
+                f"give e.g. {_example(task)}"
+            ) from None
+        task_config(task.name, value)  # out of range -> the task's one-line error
+        settings.append(value)
+    return tuple(settings)
+
+
+def _example(task: SweepTask) -> str:
+    return ",".join(str(s) for s in task.full.settings)
+
+
+def task_config(name: str, setting: Any) -> Any:
+    """The task package's config for ``setting`` (a missing package names the extra)."""
+    try:
+        if name == "simple-spread":
+            from decentral.learned.tasks.simple_spread import SpreadConfig
+
+            return SpreadConfig(k=int(setting))
+        if name == "pursuit":
+            from decentral.learned.tasks.pursuit import PursuitConfig
+
+            return PursuitConfig(obs_range=int(setting))
+    except ImportError as exc:
+        raise ConfigError(
+            f"task {name!r} needs {exc.name!r}; install it with: pip install 'decentral[marl]'"
+        ) from None
+    return setting
+
+
+# --- one job -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Job:
+    """One setting, one seed, trained into its own folder."""
+
+    task: str
+    setting: Any
+    seed: int
+    steps: int
+    evals: int
+    eval_episodes: int
+    out: str
+
+    @property
+    def folder(self) -> Path:
+        return Path(self.out) / self.task / str(self.setting) / f"seed{self.seed}"
+
+    @property
+    def done(self) -> bool:
+        return (self.folder / "summary.json").is_file()
+
+
+def jobs_for(
+    task: SweepTask, settings: Sequence[Any], seeds: Sequence[int], budget: Budget, out: Path
+) -> list[Job]:
+    """Every (setting, seed), seeds outermost: a cut-short sweep has whole seeds."""
+    return [
+        Job(task.name, s, seed, budget.steps, budget.evals, budget.eval_episodes, str(out))
+        for seed in seeds
+        for s in settings
+    ]
+
+
+def run_job(job: Job, report: Any = None) -> dict[str, Any]:
+    """Train and evaluate one job; write its folder; return its summary. ``report`` (a
+    queue) receives ``(job key, fraction done, latest return)`` as training goes."""
+    job.folder.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    summary = _reach_job(job, report) if job.task == "reach" else _marl_job(job, report)
+    summary.update(
+        task=job.task, setting=job.setting, seed=job.seed, steps=job.steps,
+        wall_time=time.time() - started,
+    )  # fmt: skip
+    (job.folder / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+    return summary
+
+
+def _key(job: Job) -> str:
+    return f"{job.setting}/seed{job.seed}"
+
+
+def _make_task(job: Job, num_envs: int) -> tuple[Any, Callable[..., list[float]]]:
+    config = task_config(job.task, job.setting)
+    if job.task == "simple-spread":
+        from decentral.learned.tasks.simple_spread import BatchedSpread, evaluate_package
+
+        return BatchedSpread(config, num_envs, seed=job.seed), evaluate_package
+    from decentral.learned.tasks.pursuit import VecPursuit, evaluate_package
+
+    return VecPursuit(config, num_envs, seed=job.seed), evaluate_package
+
+
+def _eval_points(steps: int, evals: int) -> list[int]:
+    """Training steps after which to evaluate: evenly spaced, the last at the end."""
+    return [round(steps * (i + 1) / evals) for i in range(evals)]
+
+
+def _marl_job(job: Job, report: Any) -> dict[str, Any]:
+    from decentral.learned.mappo import (
+        MAPPOConfig,
+        SharedActor,
+        SharedPolicy,
+        learn_task,
+        save_policy,
+    )
+
+    spec = get_task(job.task)
+    overrides = dict(spec.trainer)
+    num_envs = int(overrides.pop("num_envs", 64))
+    task, evaluate = _make_task(job, num_envs)
+    config = task_config(job.task, job.setting)
+    cfg = MAPPOConfig(seed=job.seed, total_steps=job.steps, threads=1, **overrides)
+    points = _eval_points(job.steps, job.evals)
+    rows: list[dict[str, Any]] = []
+    eval_seed = 10_000 + job.seed  # evaluation episodes never reuse training seeds
+
+    def package_return(actor: SharedActor, rms_mean, rms_var) -> tuple[float, list[float]]:
+        policy = SharedPolicy(actor, rms_mean, rms_var, cfg, seed=eval_seed)
+        returns = evaluate(policy, config, job.eval_episodes, eval_seed)
+        return float(np.mean(returns)), returns
+
+    def callback(partial, row) -> bool:
+        record = {"step": row["step"], "train_return": row["episode_return"]}
+        if points and row["step"] >= points[0]:
+            while points and row["step"] >= points[0]:
+                points.pop(0)
+            mean, _ = package_return(partial.actor, partial.obs_rms.mean, partial.obs_rms.var)
+            record["eval_return"] = mean
+            if report is not None:
+                report.put((_key(job), row["step"] / job.steps, mean))
+        rows.append(record)
+        return False
+
+    result = learn_task(task, cfg, callback)
+    final_mean, final_returns = package_return(
+        result.actor, result.obs_rms.mean, result.obs_rms.var
+    )
+    rows[-1]["eval_return"] = final_mean
+    _write_rows(job.folder / "curve.csv", rows, ("step", "train_return", "eval_return"))
+    save_policy(result, job.folder / "policy.pt", {"task": job.task, "setting": job.setting})
+    return {
+        "final_return": final_mean,
+        "final_returns": final_returns,
+        "train_time": result.wall_time,
+        "env_steps": result.steps,
+        "config": {"mappo": _plain(cfg), "task": _plain(config)},
+    }
+
+
+def _reach_job(job: Job, report: Any) -> dict[str, Any]:
+    from decentral.learned.train import train
+
+    def on_update(steps: int, row: dict[str, float]) -> None:
+        if report is not None:
+            report.put((_key(job), steps / job.steps, row["final_distance_median"]))
+
+    summary = train(
+        "marl-partial", out_dir=job.folder, total_steps=job.steps, seed=job.seed,
+        eval_every=reach_eval_every(job.steps, job.evals), progress=False, threads=1,
+        observation_set=job.setting, on_update=on_update,
+    )  # fmt: skip
+    return evaluate_reach(job.folder, job.setting, job.eval_episodes, summary)
+
+
+def reach_eval_every(steps: int, evals: int) -> int:
+    """MuJoCo evaluations every ``steps / evals``, rounded down to 10 k steps (4.01 M / 8
+    gives the shipped seeds' 500 k)."""
+    return max(1, steps // evals // 10_000 * 10_000)
+
+
+def evaluate_reach(
+    folder: Path, setting: str, targets: int, train_summary: dict[str, Any]
+) -> dict[str, Any]:
+    """The MuJoCo figures of ``folder/marl-partial.pt`` under :data:`REACH_CONDITIONS` on
+    p1-p3 plus ``targets - 3`` random targets (seed 1)."""
+    from decentral.learned.evaluate import eval_targets, evaluate
+    from decentral.learned.policy import load_controllers
+
+    controllers = load_controllers(folder / "marl-partial.pt", label=f"marl[{setting}]")
+    chosen = eval_targets(random_targets=targets - 3, seed=1)
+    figures = {c: evaluate(controllers, c, chosen) for c in REACH_CONDITIONS}
+    return {
+        "gap_to_optimum": {c: f["gap_to_optimum"] for c, f in figures.items()},
+        "final_distance": {c: f["final_distance"] for c, f in figures.items()},
+        "success": {c: f["success"] for c, f in figures.items()},
+        "train_summary": train_summary,
+    }
+
+
+def _plain(obj: Any) -> Any:
+    import dataclasses
+
+    return json.loads(json.dumps(dataclasses.asdict(obj), default=str))
+
+
+def _write_rows(path: Path, rows: list[dict[str, Any]], columns: Sequence[str]) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({c: row.get(c, "") for c in columns})
+
+
+# --- running many ----------------------------------------------------------------------
+
+
+def run_jobs(
+    jobs: Sequence[Job],
+    workers: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    progress: bool = True,
+) -> dict[str, dict[str, Any]]:
+    """Run the jobs not yet done (``workers`` at a time, locally or on Ray); one failing
+    job is recorded in its folder (``FAILED``) and never stops the others."""
+    todo = [j for j in jobs if not j.done]
+    if backend not in ("local", "ray"):
+        raise ConfigError(f"unknown backend {backend!r}; accepted: local, ray")
+    results: dict[str, dict[str, Any]] = {}
+    if not todo:
+        return results
+    with _Progress([_key(j) for j in todo], progress) as view:
+        if backend == "ray":
+            _on_ray(todo, workers, address, view, results)
+        else:
+            _on_pool(todo, workers, view, results)
+    return results
+
+
+def _record(job: Job, outcome: dict[str, Any] | BaseException, results: dict) -> None:
+    if isinstance(outcome, BaseException):
+        job.folder.mkdir(parents=True, exist_ok=True)
+        text = " ".join(f"{type(outcome).__name__}: {outcome}".split())
+        (job.folder / "FAILED").write_text(text + "\n")
+        results[_key(job)] = {"failed": text}
+    else:
+        (job.folder / "FAILED").unlink(missing_ok=True)
+        results[_key(job)] = outcome
+
+
+def _on_pool(todo: Sequence[Job], workers: int, view: _Progress, results: dict) -> None:
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    from decentral.backends.local import spawn_pool
+
+    with multiprocessing.get_context("spawn").Manager() as manager, spawn_pool(workers) as pool:
+        report = manager.Queue()
+        pending = {pool.submit(run_job, j, report): j for j in todo}
+        while pending:
+            done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            view.drain(report)
+            for future in done:
+                job = pending.pop(future)
+                try:
+                    _record(job, future.result(), results)
+                except Exception as exc:  # the job raised, or its worker died
+                    _record(job, exc, results)
+                view.finish(_key(job), "failed" if "failed" in results[_key(job)] else "done")
+
+
+def _on_ray(todo, workers, address, view, results) -> None:
+    import contextlib
+
+    from decentral.backends.ray import _import_ray, runtime_env
+
+    ray = _import_ray()
+    with contextlib.ExitStack() as stack:
+        if not ray.is_initialized():
+            try:
+                if address:
+                    env = stack.enter_context(runtime_env([]))
+                    ray.init(address=address, runtime_env=env, log_to_driver=False)
+                else:
+                    ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            except Exception as exc:
+                raise ConfigError(f"could not start Ray: {type(exc).__name__}: {exc}") from None
+            stack.callback(ray.shutdown)
+        from ray.util.queue import Queue
+
+        report = Queue()
+        task = ray.remote(num_cpus=1, max_retries=0)(run_job)
+        pending = {task.remote(j, report): j for j in todo}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
+            view.drain(report)
+            for ref in done:
+                job = pending.pop(ref)
+                try:
+                    _record(job, ray.get(ref), results)
+                except Exception as exc:
+                    _record(job, exc, results)
+                view.finish(_key(job), "failed" if "failed" in results[_key(job)] else "done")
+
+
+class _Progress:
+    """One rich progress bar per job (nothing when disabled)."""
+
+    def __init__(self, keys: Sequence[str], enabled: bool) -> None:
+        self.keys, self.enabled, self.tasks = list(keys), enabled, {}
+
+    def __enter__(self) -> _Progress:
+        if self.enabled:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.bar = Progress(
+                TextColumn("[bold]{task.description}"), BarColumn(),
+                TextColumn("{task.percentage:>3.0f} %"), TextColumn("{task.fields[info]}"),
+                TimeElapsedColumn(),
+            )  # fmt: skip
+            self.bar.__enter__()
+            for key in self.keys:
+                self.tasks[key] = self.bar.add_task(key, total=1.0, info="queued")
+        return self
+
+    def drain(self, report: Any) -> None:
+        while True:
+            try:
+                key, fraction, latest = report.get(block=False)
+            except Exception:  # queue.Empty, or Ray's own Empty
+                return
+            if self.enabled and key in self.tasks:
+                self.bar.update(self.tasks[key], completed=fraction, info=f"latest {latest:.3g}")
+
+    def finish(self, key: str, info: str) -> None:
+        if self.enabled:
+            self.bar.update(self.tasks[key], completed=1.0, info=info)
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.enabled:
+            self.bar.__exit__(*exc)
+
+
+# --- aggregating ---------------------------------------------------------------------
+
+
+def _read_curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    steps, values = [], []
+    with path.open() as f:
+        for row in csv.DictReader(f):
+            if row.get("eval_return") not in (None, ""):
+                steps.append(float(row["step"]))
+                values.append(float(row["eval_return"]))
+    return np.asarray(steps), np.asarray(values)
+
+
+def _summaries(out: Path, task: str, settings: Sequence[Any]) -> dict[Any, list[dict]]:
+    found: dict[Any, list[dict]] = {}
+    for s in settings:
+        files = sorted((out / task / str(s)).glob("seed*/summary.json"))
+        found[s] = [json.loads(f.read_text()) for f in files]
+    return found
+
+
+def aggregate(out: str | Path, task_name: str, settings: Sequence[Any]) -> dict[str, Any]:
+    """Curves (IQM and 95 % interval over seeds at each evaluation point), the final table
+    and their files under ``OUT/<task>/``; returns the table rows."""
+    from decentral.statistics import curve_band
+
+    out, task = Path(out), get_task(task_name)
+    folder = out / task.name
+    summaries = _summaries(out, task.name, settings)
+    if task.name == "reach":
+        rows = _reach_table(summaries)
+        _write_rows(folder / "final.csv", rows, list(rows[0]) if rows else ["setting"])
+        if rows:
+            plot_robustness(rows, folder / "robustness.png")
+    curve_rows, table = [], []
+    for s in settings:
+        if task.name == "reach":
+            curves = [_reach_curve(r) for r in summaries[s]]
+        else:
+            curves = [_read_curve(p) for p in sorted((folder / str(s)).glob("seed*/curve.csv"))]
+        curves = [c for c in curves if len(c[1])]
+        if not curves:
+            continue
+        length = min(len(c[1]) for c in curves)
+        stack = np.array([c[1][:length] for c in curves])
+        steps = curves[0][0][:length]
+        point, low, high = curve_band(list(stack)) if len(stack) > 1 else (stack[0],) * 3
+        for i in range(length):
+            curve_rows.append(
+                {"setting": s, "step": int(steps[i]), "seeds": len(stack),
+                 "iqm": point[i], "low": low[i], "high": high[i], "mean": stack[:, i].mean()}
+            )  # fmt: skip
+        if task.name == "reach":
+            continue
+        finals = np.array([r["final_return"] for r in summaries[s]])
+        table.append(
+            {"setting": s, "seeds": len(finals), "final_iqm": point[-1], "low": low[-1],
+             "high": high[-1], "mean": finals.mean(), "std": finals.std(ddof=1)
+             if len(finals) > 1 else 0.0}
+        )  # fmt: skip
+    columns = ("setting", "step", "seeds", "iqm", "low", "high", "mean")
+    _write_rows(folder / "curves.csv", curve_rows, columns)
+    plot_curves(curve_rows, folder / "curves.png", task)
+    if task.name == "reach":
+        return {"rows": rows}
+    _write_rows(folder / "final.csv", table, ("setting", "seeds", "final_iqm", "low", "high",
+                                                "mean", "std"))  # fmt: skip
+    return {"rows": table}
+
+
+def _reach_curve(summary: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """The MuJoCo median final distance [m] at each evaluation along training."""
+    evaluations = summary["train_summary"].get("evaluations", [])
+    steps = np.array([e["step"] for e in evaluations], dtype=float)
+    return steps, np.array([e["median_final_distance"] for e in evaluations], dtype=float)
+
+
+def _reach_table(summaries: dict[Any, list[dict]]) -> list[dict[str, Any]]:
+    rows = []
+    for s, runs in summaries.items():
+        if not runs:
+            continue
+        row: dict[str, Any] = {"setting": s, "seeds": len(runs)}
+        for c in REACH_CONDITIONS:
+            per_seed = [float(np.median(list(r["gap_to_optimum"][c].values()))) for r in runs]
+            row[f"{c}_gap_mm"] = 1000 * float(np.mean(per_seed))
+            row[f"{c}_gap_mm_min"] = 1000 * float(np.min(per_seed))
+            row[f"{c}_gap_mm_max"] = 1000 * float(np.max(per_seed))
+            row[f"{c}_success"] = float(np.mean([r["success"][c] for r in runs]))
+        rows.append(row)
+    return rows
+
+
+def plot_robustness(rows: list[dict[str, Any]], path: Path) -> Path:
+    """Gap to the optimum per observation set (ladder order), one line per condition."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 3.6))
+    x = np.arange(len(rows))
+    for i, c in enumerate(REACH_CONDITIONS):
+        mean = np.array([r[f"{c}_gap_mm"] for r in rows])
+        low = mean - np.array([r[f"{c}_gap_mm_min"] for r in rows])
+        high = np.array([r[f"{c}_gap_mm_max"] for r in rows]) - mean
+        ax.errorbar(x + (i - 1) * 0.08, mean, yerr=[low, high], marker="o", capsize=3, label=c)
+    ax.set_xticks(x, [r["setting"] for r in rows], rotation=15, fontsize=8)
+    ax.set_yscale("log")
+    ax.set_ylabel("gap to the optimum [mm] (mean; bars: seed min-max)")
+    ax.set_title("reach: robustness against what each agent sees (least -> most)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def format_table(rows: list[dict[str, Any]]) -> str:
+    """The final table as aligned text (numbers to 3 significant digits; the reach table as
+    ``gap mean [seed min, max]`` in mm per condition)."""
+    if rows and "nominal_gap_mm" in rows[0]:
+        rows = [
+            {"setting": r["setting"], "seeds": r["seeds"],
+             **{f"{c} gap [mm]": f"{r[f'{c}_gap_mm']:.3g} [{r[f'{c}_gap_mm_min']:.3g}, "
+                f"{r[f'{c}_gap_mm_max']:.3g}]" for c in REACH_CONDITIONS},
+             "nominal success": f"{r['nominal_success']:.2f}"}
+            for r in rows
+        ]  # fmt: skip
+    if not rows:
+        return "(no finished runs)"
+    columns = list(rows[0])
+    cells = [[c for c in columns]] + [
+        [f"{r[c]:.3g}" if isinstance(r[c], float) else str(r[c]) for c in columns] for r in rows
+    ]
+    widths = [max(len(row[i]) for row in cells) for i in range(len(columns))]
+    return "\n".join(
+        "  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)) for row in cells
+    )
+
+
+def plot_curves(rows: list[dict[str, Any]], path: Path, task: SweepTask) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for s in dict.fromkeys(r["setting"] for r in rows):
+        mine = [r for r in rows if r["setting"] == s]
+        x = [r["step"] for r in mine]
+        label = str(s) if task.name == "reach" else f"k = {s}"
+        ax.plot(x, [r["iqm"] for r in mine], label=label)
+        ax.fill_between(x, [r["low"] for r in mine], [r["high"] for r in mine], alpha=0.2)
+    seeds = max((r["seeds"] for r in rows), default=0)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(
+        "MuJoCo median final distance [m]"
+        if task.name == "reach"
+        else "return on the package (IQM, 95 % CI)"
+    )
+    ax.set_title(f"{task.name}: learning curves over {seeds} seeds by {task.setting}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
