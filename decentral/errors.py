@@ -25,6 +25,9 @@ class UnknownNameError(ConfigError, KeyError):
     def __str__(self) -> str:  # KeyError would quote the message
         return self.args[0]
 
+    def __reduce__(self):  # picklable: a worker process can send it back
+        return type(self), (self.kind, self.name, self.accepted)
+
 
 class ScenarioError(ConfigError):
     """A scenario file is malformed; the message names the file and the field."""

@@ -153,6 +153,13 @@ def observability(
     results = obs_sweep.run_jobs(jobs, workers, backend, address)
     failed = {k: v["failed"] for k, v in results.items() if "failed" in v}
     table = obs_sweep.aggregate(out, spec.name, chosen)
+    if spec.name == "reach":
+        classical = out / spec.name / "classical.csv"
+        if not classical.is_file():  # the classical pair on the same rungs (once)
+            console.print("the classical decentralized pair (ikpi-decentralized) on each rung ...")
+            rows = obs_sweep.classical_ladder(chosen, budget.eval_episodes)
+            obs_sweep.write_table(classical, rows)
+        console.print(classical.read_text(), highlight=False, markup=False, soft_wrap=True)
     meta = provenance(
         task=spec.name, settings=list(chosen), seeds=list(seed_list), steps=budget.steps,
         evals=budget.evals, eval_episodes=budget.eval_episodes, quick=quick, backend=backend,
@@ -163,7 +170,7 @@ def observability(
     )
     for key, reason in failed.items():
         console.print(f"[red]failed[/red] {key}: {reason}", markup=True, highlight=False)
-    extra = ", robustness.png" if spec.name == "reach" else ""
+    extra = ", robustness.png, classical.csv" if spec.name == "reach" else ""
     console.print(
         f"wrote {out}/{spec.name}/ (final.csv, curves.csv, curves.png{extra}, provenance.json)"
     )

@@ -200,6 +200,15 @@ def run_job(job: Job, report: Any = None) -> dict[str, Any]:
     return summary
 
 
+def _run_job_safely(job: Job, report: Any = None) -> dict[str, Any]:
+    """:func:`run_job`, with an exception returned as ``{"failed": one line}`` (what crosses
+    a process boundary is then always plain data)."""
+    try:
+        return run_job(job, report)
+    except Exception as exc:
+        return {"failed": " ".join(f"{type(exc).__name__}: {exc}".split())}
+
+
 def _key(job: Job) -> str:
     return f"{job.setting}/seed{job.seed}"
 
@@ -312,10 +321,48 @@ def evaluate_reach(
     }
 
 
+def classical_ladder(
+    settings: Sequence[str], targets: int = 10, controller: str = "ikpi-decentralized"
+) -> list[dict[str, Any]]:
+    """The classical decentralized pair on each rung: its controllers told to observe the
+    rung's set (they read only the signals they need, so a rung that has those gives the
+    same numbers; one that lacks one fails every episode, reported as not applicable)."""
+    from decentral.interface import Team
+    from decentral.learned.evaluate import eval_targets, evaluate
+    from decentral.registry import build_team
+    from decentral.runner import run_episode
+
+    chosen = eval_targets(random_targets=targets - 3, seed=1)
+    rows = []
+    for setting in settings:
+        controllers = build_team(controller).controllers
+        for c in controllers:
+            c.observation_set = setting
+        probe = run_episode(Team(controllers), chosen["p1"], "nominal", duration=0.2)
+        row: dict[str, Any] = {"setting": setting, "controller": controller}
+        if probe.status == "failed":
+            row["applies"] = f"no: {probe.reason}"
+            rows.append(row)
+            continue
+        row["applies"] = "yes"
+        for c in REACH_CONDITIONS:
+            gaps = evaluate(controllers, c, chosen)["gap_to_optimum"]
+            row[f"{c}_gap_mm"] = 1000 * float(np.median(list(gaps.values())))
+        rows.append(row)
+    return rows
+
+
 def _plain(obj: Any) -> Any:
     import dataclasses
 
     return json.loads(json.dumps(dataclasses.asdict(obj), default=str))
+
+
+def write_table(path: Path, rows: list[dict[str, Any]]) -> Path:
+    """Rows with possibly different keys as one CSV (columns in first-seen order)."""
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    _write_rows(path, rows, columns)
+    return path
 
 
 def _write_rows(path: Path, rows: list[dict[str, Any]], columns: Sequence[str]) -> None:
@@ -354,8 +401,10 @@ def run_jobs(
 
 def _record(job: Job, outcome: dict[str, Any] | BaseException, results: dict) -> None:
     if isinstance(outcome, BaseException):
+        outcome = {"failed": " ".join(f"{type(outcome).__name__}: {outcome}".split())}
+    if "failed" in outcome:
         job.folder.mkdir(parents=True, exist_ok=True)
-        text = " ".join(f"{type(outcome).__name__}: {outcome}".split())
+        text = outcome["failed"]
         (job.folder / "FAILED").write_text(text + "\n")
         results[_key(job)] = {"failed": text}
     else:
@@ -371,7 +420,7 @@ def _on_pool(todo: Sequence[Job], workers: int, view: _Progress, results: dict) 
 
     with multiprocessing.get_context("spawn").Manager() as manager, spawn_pool(workers) as pool:
         report = manager.Queue()
-        pending = {pool.submit(run_job, j, report): j for j in todo}
+        pending = {pool.submit(_run_job_safely, j, report): j for j in todo}
         while pending:
             done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             view.drain(report)
@@ -404,7 +453,7 @@ def _on_ray(todo, workers, address, view, results) -> None:
         from ray.util.queue import Queue
 
         report = Queue()
-        task = ray.remote(num_cpus=1, max_retries=0)(run_job)
+        task = ray.remote(num_cpus=1, max_retries=0)(_run_job_safely)
         pending = {task.remote(j, report): j for j in todo}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
