@@ -297,14 +297,19 @@ class SharedPolicy:
         self.generator = torch.Generator().manual_seed(seed)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        x = torch.as_tensor(np.asarray(obs, dtype=np.float32))[None]
-        x = with_agent_id(self.normalize(x), self.config.agent_id)
+        """(N, obs_size) -> (N,) actions of one environment."""
+        return self.batch(torch.as_tensor(np.asarray(obs, dtype=np.float32))[None])[0].numpy()
+
+    def batch(self, obs: torch.Tensor) -> torch.Tensor:
+        """(E, N, obs_size) -> (E, N) actions of E environments at once."""
+        x = with_agent_id(self.normalize(obs), self.config.agent_id)
         with torch.no_grad():
-            logits = self.actor.logits(x[0])
+            logits = self.actor.logits(x)
         if self.greedy:
-            return logits.argmax(1).numpy()
-        probs = torch.softmax(logits, dim=1)
-        return torch.multinomial(probs, 1, generator=self.generator)[:, 0].numpy()
+            return logits.argmax(-1)
+        probs = torch.softmax(logits, dim=-1).reshape(-1, logits.shape[-1])
+        picks = torch.multinomial(probs, 1, generator=self.generator)
+        return picks.reshape(logits.shape[:-1])
 
 
 def save_policy(result: MAPPOResult, path: str | Path, extra: dict[str, Any] | None = None) -> Path:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import csv
 import json
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -67,18 +67,19 @@ TASKS: dict[str, SweepTask] = {
     "simple-spread": SweepTask(
         "simple-spread",
         "k (nearest agents seen)",
-        full=Budget((2, 4, 6, 8), (1, 2, 3, 4, 5), 2_000_000, 10, 20),
+        full=Budget((2, 4, 6, 8), (1, 2, 3, 4, 5), 600_000, 10, 20),
         quick=Budget((2, 8), (1, 2), 200_000, 4, 10),
         extra="marl",
-        trainer={"num_envs": 128},
+        trainer={"num_envs": 128, "update_epochs": 5},
     ),
     "pursuit": SweepTask(
         "pursuit",
         "k (observation range)",
-        full=Budget((7, 10, 14), (1, 2, 3, 4, 5), 400_000, 8, 4),
+        full=Budget((7, 10, 14), (1, 2, 3, 4, 5), 300_000, 8, 5),
         quick=Budget((7, 14), (1, 2), 40_000, 3, 2),
         extra="marl",
-        trainer={"num_envs": 16},
+        # package episodes are slow (~70 steps/s): the curve's points run on the twin
+        trainer={"num_envs": 16, "curve_on": "twin"},
     ),
     "reach": SweepTask(
         "reach",
@@ -213,15 +214,38 @@ def _key(job: Job) -> str:
     return f"{job.setting}/seed{job.seed}"
 
 
-def _make_task(job: Job, num_envs: int) -> tuple[Any, Callable[..., list[float]]]:
-    config = task_config(job.task, job.setting)
-    if job.task == "simple-spread":
-        from decentral.learned.tasks.simple_spread import BatchedSpread, evaluate_package
+def _task_module(name: str) -> Any:
+    if name == "simple-spread":
+        from decentral.learned.tasks import simple_spread
 
-        return BatchedSpread(config, num_envs, seed=job.seed), evaluate_package
-    from decentral.learned.tasks.pursuit import VecPursuit, evaluate_package
+        return simple_spread
+    from decentral.learned.tasks import pursuit
 
-    return VecPursuit(config, num_envs, seed=job.seed), evaluate_package
+    return pursuit
+
+
+def _make_task(job: Job, num_envs: int, seed: int) -> Any:
+    module, config = _task_module(job.task), task_config(job.task, job.setting)
+    batched = module.BatchedSpread if job.task == "simple-spread" else module.VecPursuit
+    return batched(config, num_envs, seed=seed)
+
+
+def evaluate_twin(job: Job, policy: Any, episodes: int, seed: int) -> list[float]:
+    """Each of ``episodes`` batched-twin environments (seeded ``seed``) runs one episode
+    under ``policy``; their returns (the package's definition; the twin is tested equal to
+    the package step for step)."""
+    task = _make_task(job, episodes, seed)
+    obs, _ = task.reset()
+    returns: dict[int, float] = {}
+    running = np.zeros(episodes)
+    while len(returns) < episodes:
+        out = task.step(policy.batch(obs))
+        running += out.reward.double().mean(1).numpy()
+        for e in np.flatnonzero(out.done.numpy()):
+            returns.setdefault(int(e), float(running[e]))
+        running[out.done.numpy()] = 0.0
+        obs = out.obs
+    return [returns[e] for e in range(episodes)]
 
 
 def _eval_points(steps: int, evals: int) -> list[int]:
@@ -241,24 +265,26 @@ def _marl_job(job: Job, report: Any) -> dict[str, Any]:
     spec = get_task(job.task)
     overrides = dict(spec.trainer)
     num_envs = int(overrides.pop("num_envs", 64))
-    task, evaluate = _make_task(job, num_envs)
+    curve_on = overrides.pop("curve_on", "package")
+    task = _make_task(job, num_envs, job.seed)
     config = task_config(job.task, job.setting)
     cfg = MAPPOConfig(seed=job.seed, total_steps=job.steps, threads=1, **overrides)
     points = _eval_points(job.steps, job.evals)
     rows: list[dict[str, Any]] = []
     eval_seed = 10_000 + job.seed  # evaluation episodes never reuse training seeds
 
-    def package_return(actor: SharedActor, rms_mean, rms_var) -> tuple[float, list[float]]:
-        policy = SharedPolicy(actor, rms_mean, rms_var, cfg, seed=eval_seed)
-        returns = evaluate(policy, config, job.eval_episodes, eval_seed)
-        return float(np.mean(returns)), returns
+    def evaluation(actor: SharedActor, rms, on: str) -> list[float]:
+        policy = SharedPolicy(actor, rms.mean, rms.var, cfg, seed=eval_seed)
+        if on == "twin":
+            return evaluate_twin(job, policy, job.eval_episodes, eval_seed)
+        return _task_module(job.task).evaluate_package(policy, config, job.eval_episodes, eval_seed)
 
     def callback(partial, row) -> bool:
         record = {"step": row["step"], "train_return": row["episode_return"]}
         if points and row["step"] >= points[0]:
             while points and row["step"] >= points[0]:
                 points.pop(0)
-            mean, _ = package_return(partial.actor, partial.obs_rms.mean, partial.obs_rms.var)
+            mean = float(np.mean(evaluation(partial.actor, partial.obs_rms, curve_on)))
             record["eval_return"] = mean
             if report is not None:
                 report.put((_key(job), row["step"] / job.steps, mean))
@@ -266,15 +292,17 @@ def _marl_job(job: Job, report: Any) -> dict[str, Any]:
         return False
 
     result = learn_task(task, cfg, callback)
-    final_mean, final_returns = package_return(
-        result.actor, result.obs_rms.mean, result.obs_rms.var
-    )
-    rows[-1]["eval_return"] = final_mean
-    _write_rows(job.folder / "curve.csv", rows, ("step", "train_return", "eval_return"))
+    final_returns = evaluation(result.actor, result.obs_rms, "package")
+    rows[-1]["package_return"] = float(np.mean(final_returns))
+    columns = ("step", "train_return", "eval_return", "package_return")
+    _write_rows(job.folder / "curve.csv", rows, columns)
     save_policy(result, job.folder / "policy.pt", {"task": job.task, "setting": job.setting})
     return {
-        "final_return": final_mean,
+        "final_return": float(np.mean(final_returns)),
         "final_returns": final_returns,
+        "final_return_on": "package",
+        "curve_on": curve_on,
+        "last_curve_return": rows[-1].get("eval_return"),
         "train_time": result.wall_time,
         "env_steps": result.steps,
         "config": {"mappo": _plain(cfg), "task": _plain(config)},
@@ -559,11 +587,14 @@ def aggregate(out: str | Path, task_name: str, settings: Sequence[Any]) -> dict[
             )  # fmt: skip
         if task.name == "reach":
             continue
-        finals = np.array([r["final_return"] for r in summaries[s]])
+        finals = np.array([r["final_return"] for r in summaries[s]])  # on the package
+        f_iqm, f_low, f_high = (
+            curve_band([[f] for f in finals]) if len(finals) > 1 else (finals,) * 3
+        )
         table.append(
-            {"setting": s, "seeds": len(finals), "final_iqm": point[-1], "low": low[-1],
-             "high": high[-1], "mean": finals.mean(), "std": finals.std(ddof=1)
-             if len(finals) > 1 else 0.0}
+            {"setting": s, "seeds": len(finals), "final_iqm": float(f_iqm[0]),
+             "low": float(f_low[0]), "high": float(f_high[0]), "mean": finals.mean(),
+             "std": finals.std(ddof=1) if len(finals) > 1 else 0.0}
         )  # fmt: skip
     columns = ("setting", "step", "seeds", "iqm", "low", "high", "mean")
     _write_rows(folder / "curves.csv", curve_rows, columns)
