@@ -101,3 +101,21 @@ def test_classical_pair_applies_only_where_its_signals_are_seen():
     rows = obs_sweep.classical_ladder(["local-no-ee"], targets=4)
     assert rows[0]["applies"].startswith("no: ObservationError")
     assert "ee_pos" in rows[0]["applies"]
+
+
+@pytest.mark.parametrize("task", ["simple-spread", "pursuit"])
+def test_cli_trains_evaluates_on_the_package_and_resumes(monkeypatch, capsys, tmp_path, task):
+    setting = "2" if task == "simple-spread" else "5"
+    args = ["bench", "observability", task, "--settings", setting, "--seeds", "1",
+            "--steps", "3200", "--evals", "1", "--eval-episodes", "1", "--workers", "1",
+            "--out", str(tmp_path)]  # fmt: skip
+    code, out, err = _cli(monkeypatch, capsys, *args)
+    assert code == 0, err
+    folder = tmp_path / task
+    for name in ("final.csv", "curves.csv", "curves.png", "provenance.json"):
+        assert (folder / name).is_file(), name
+    summary = json.loads((folder / setting / "seed1" / "summary.json").read_text())
+    assert summary["final_return_on"] == "package" and len(summary["final_returns"]) == 1
+    assert json.loads((folder / "provenance.json").read_text())["config"]["seeds"] == [1]
+    code, out, _ = _cli(monkeypatch, capsys, *args)
+    assert code == 0 and "resuming: 1 of 1 runs" in out
