@@ -160,7 +160,15 @@ def observability(
             rows = obs_sweep.classical_ladder(chosen, budget.eval_episodes)
             obs_sweep.write_table(classical, rows)
         console.print(classical.read_text(), highlight=False, markup=False, soft_wrap=True)
+    import contextlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    packages = {}
+    for name in ("mpe2", "pettingzoo", "torch"):
+        with contextlib.suppress(PackageNotFoundError):
+            packages[name] = version(name)
     meta = provenance(
+        packages=packages,
         task=spec.name, settings=list(chosen), seeds=list(seed_list), steps=budget.steps,
         evals=budget.evals, eval_episodes=budget.eval_episodes, quick=quick, backend=backend,
     )  # fmt: skip
