@@ -63,23 +63,28 @@ class SweepTask:
     trainer: dict[str, Any] = field(default_factory=dict)
 
 
+#: MAPPO for the benchmark tasks: its defaults, but gamma 0.95 and no reward scaling -- on
+#: simple-spread (N = 3 and 10) the running-return scaling collapsed the policy's entropy
+#: and the return fell below the random policy's; gamma 0.95 learned faster than 0.99
+_TRAINER: dict[str, Any] = {"num_envs": 128, "gamma": 0.95, "normalize_reward": False}
+
 TASKS: dict[str, SweepTask] = {
     "simple-spread": SweepTask(
         "simple-spread",
         "k (nearest agents seen)",
-        full=Budget((2, 4, 6, 8), (1, 2, 3, 4, 5), 600_000, 10, 20),
-        quick=Budget((2, 8), (1, 2), 200_000, 4, 10),
+        full=Budget((2, 4, 6, 8), (1, 2, 3, 4, 5), 400_000, 8, 20),
+        quick=Budget((2, 8), (1, 2), 100_000, 4, 10),
         extra="marl",
-        trainer={"num_envs": 128, "update_epochs": 5},
+        trainer=_TRAINER,
     ),
     "pursuit": SweepTask(
         "pursuit",
         "k (observation range)",
-        full=Budget((7, 10, 14), (1, 2, 3, 4, 5), 300_000, 8, 5),
+        full=Budget((7, 10, 14), (1, 2, 3, 4, 5), 200_000, 8, 5),
         quick=Budget((7, 14), (1, 2), 40_000, 3, 2),
         extra="marl",
         # package episodes are slow (~70 steps/s): the curve's points run on the twin
-        trainer={"num_envs": 16, "curve_on": "twin"},
+        trainer={**_TRAINER, "num_envs": 16, "curve_on": "twin"},
     ),
     "reach": SweepTask(
         "reach",
