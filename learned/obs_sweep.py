@@ -141,20 +141,25 @@ def _example(task: SweepTask) -> str:
 
 def task_config(name: str, setting: Any) -> Any:
     """The task package's config for ``setting`` (a missing package names the extra)."""
-    try:
+    if name == "reach":
+        return setting
+    try:  # the task modules import their package lazily: ask for it up front
         if name == "simple-spread":
+            import mpe2  # noqa: F401
+
             from decentral.learned.tasks.simple_spread import SpreadConfig
 
             return SpreadConfig(k=int(setting))
-        if name == "pursuit":
-            from decentral.learned.tasks.pursuit import PursuitConfig
+        from pettingzoo.sisl.pursuit import pursuit_base  # noqa: F401 (needs pygame)
 
-            return PursuitConfig(obs_range=int(setting))
+        from decentral.learned.tasks.pursuit import PursuitConfig
+
+        return PursuitConfig(obs_range=int(setting))
     except ImportError as exc:
         raise ConfigError(
-            f"task {name!r} needs {exc.name!r}; install it with: pip install 'decentral[marl]'"
+            f"task {name!r} needs the package {exc.name!r}; install it with: "
+            "pip install 'decentral[marl]'"
         ) from None
-    return setting
 
 
 # --- one job -------------------------------------------------------------------------

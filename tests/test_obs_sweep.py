@@ -119,3 +119,14 @@ def test_cli_trains_evaluates_on_the_package_and_resumes(monkeypatch, capsys, tm
     assert json.loads((folder / "provenance.json").read_text())["config"]["seeds"] == [1]
     code, out, _ = _cli(monkeypatch, capsys, *args)
     assert code == 0 and "resuming: 1 of 1 runs" in out
+
+
+@pytest.mark.parametrize(("task", "module"), [("simple-spread", "mpe2"), ("pursuit", "pygame")])
+def test_a_missing_task_package_names_the_extra(monkeypatch, task, module):
+    for name in [m for m in sys.modules if m == module or m.startswith(f"{module}.")]:
+        monkeypatch.delitem(sys.modules, name)
+    for name in [m for m in sys.modules if m.startswith("pettingzoo.sisl")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, module, None)  # import mpe2 -> ImportError
+    with pytest.raises(ConfigError, match=r"pip install 'decentral\[marl\]'"):
+        obs_sweep.task_config(task, 4 if task == "simple-spread" else 7)
