@@ -122,7 +122,7 @@ def observability(
     print the final-performance table; curves (CSV, PNG) and provenance go to OUT/TASK/."""
     import os
 
-    from decentral.learned import obs_sweep
+    from decentral.learned import obs_results, obs_sweep
     from decentral.learned.seeds import parse_seeds
     from decentral.provenance import provenance
     from decentral.storage import prepare_output_dir
@@ -152,7 +152,7 @@ def observability(
     workers = workers or os.cpu_count() or 1
     results = obs_sweep.run_jobs(jobs, workers, backend, address)
     failed = {k: v["failed"] for k, v in results.items() if "failed" in v}
-    table = obs_sweep.aggregate(out, spec.name, chosen)
+    table = obs_results.aggregate(out, spec.name, chosen)
     if spec.name == "reach":
         classical = out / spec.name / "classical.csv"
         if not classical.is_file():  # the classical pair on the same rungs (once)
@@ -174,7 +174,7 @@ def observability(
     )  # fmt: skip
     (out / spec.name / "provenance.json").write_text(json.dumps(meta, indent=1, default=str))
     console.print(
-        obs_sweep.format_table(table["rows"]), highlight=False, markup=False, soft_wrap=True
+        obs_results.format_table(table["rows"]), highlight=False, markup=False, soft_wrap=True
     )
     for key, reason in failed.items():
         console.print(f"[red]failed[/red] {key}: {reason}", markup=True, highlight=False)

@@ -12,7 +12,8 @@ import pytest
 from decentral.cli import main
 from decentral.errors import ConfigError
 from decentral.learned import obs_sweep
-from decentral.learned.obs_sweep import Job, aggregate, get_task, parse_settings, run_jobs
+from decentral.learned.obs_results import aggregate
+from decentral.learned.obs_sweep import Job, get_task, parse_settings, run_jobs
 
 
 def _cli(monkeypatch, capsys, *args):
