@@ -7,11 +7,18 @@ each), runs the same sweep through ``--backend ray --address`` (decentral shippe
 ``runtime_env``, no pip step) and on a local pool of 2 workers, checks the episode files are
 identical and prints the wall times and their ratio (Ray / local). The Ray figure includes
 connecting and uploading the runtime_env; the local one includes spawning the pool.
+
+Ray runs its workers at ``nice 15`` by default (its ``worker_niceness``), the local pool at
+the driver's niceness: on a loaded machine that alone makes Ray many times slower. The
+benchmark starts the cluster with ``RAY_worker_niceness`` = ``--ray-niceness`` (default 0,
+the local pool's) so the ratio measures Ray, not the scheduler; ``--ray-niceness 15`` shows
+Ray's default.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -26,7 +33,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=3)
     parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--ray-niceness", type=int, default=0)
     args = parser.parse_args()
+    os.environ["RAY_worker_niceness"] = str(args.ray_niceness)  # noqa: SIM112 (Ray's name)
     from ray.cluster_utils import Cluster
 
     scenario = parse_scenario(
