@@ -153,7 +153,7 @@ class _MinkIK:
         base_damping: float = 0.0,
         lm_damping: float = 0.0,
     ) -> None:
-        self.model = mjm.build_model()
+        self.model = mjm.shared_model()  # read only: the configuration has its own data
         self.configuration = mink.Configuration(self.model)
         self.ee_task = mink.FrameTask(
             mjm.EE_SITE,

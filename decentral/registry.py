@@ -46,9 +46,15 @@ GROUP = "decentral.controllers"
 
 
 @functools.cache
+def _registered() -> dict[str, Any]:
+    """Registered controller names -> their entry points, scanned once per process (a scan
+    costs 10-40 ms, and a sweep builds a team per episode)."""
+    return {ep.name: ep for ep in entry_points(group=GROUP)}
+
+
 def available_controllers() -> dict[str, str]:
     """Registered controller names -> their import paths."""
-    return {ep.name: ep.value for ep in entry_points(group=GROUP)}
+    return {name: ep.value for name, ep in _registered().items()}
 
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -172,16 +178,13 @@ def _load_factory(spec: str) -> Callable[..., Any]:
             raise ConfigError(
                 f"module {module_name!r} has no {attr!r} (controller {spec!r})"
             ) from None
-    registered = available_controllers()
+    registered = _registered()
     if spec not in registered:
         raise UnknownNameError("controller", spec, [*sorted(registered), "package.module:Class"])
-    for ep in entry_points(group=GROUP):
-        if ep.name == spec:
-            try:
-                return ep.load()
-            except Exception as exc:
-                raise ConfigError(f"controller {spec!r} failed to load: {exc}") from exc
-    raise UnknownNameError("controller", spec, sorted(registered))  # pragma: no cover
+    try:
+        return registered[spec].load()
+    except Exception as exc:
+        raise ConfigError(f"controller {spec!r} failed to load: {exc}") from exc
 
 
 def _instances(spec: str, params: dict[str, Any]) -> list[Any]:

@@ -152,6 +152,14 @@ def build_model() -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(_model_xml())
 
 
+@functools.cache
+def shared_model() -> mujoco.MjModel:
+    """One MjModel per process for code that only *reads* the model (a controller's
+    kinematics: each keeps its own MjData); a team build per episode then compiles nothing.
+    Never modify it -- call :func:`build_model` for a model of your own."""
+    return build_model()
+
+
 def export_mjcf(path: str | Path) -> Path:
     """Write the composed model as MJCF (absolute mesh paths) to ``path`` and return it."""
     path = Path(path)
