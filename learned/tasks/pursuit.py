@@ -85,7 +85,7 @@ import numpy as np
 import torch
 
 from decentral.errors import ConfigError
-from decentral.learned.tasks import TaskStep
+from decentral.learned.tasks import TaskStep, check_actions, package_returns
 
 __all__ = [
     "CHANNELS",
@@ -308,35 +308,14 @@ def evaluate_package(
         raise ConfigError(f"episodes={episodes!r} is not a whole number >= 0; accepted: 0, 1, ...")
     env = make_package_env(config)
     names = list(env.possible_agents)
-    returns = []
-    try:
-        for episode in range(episodes):
-            obs, _ = env.reset(seed=episode_seed(seed, 0, episode, evaluation=True))
-            total = 0.0
-            while env.agents:
-                flat = np.stack(
-                    [np.asarray(obs[name], dtype=np.float32).reshape(-1) for name in names]
-                )
-                actions = np.asarray(policy(flat))
-                _check_actions(actions, (len(names),))
-                obs, rewards, _, _, _ = env.step(
-                    {n: int(a) for n, a in zip(names, actions, strict=True)}
-                )
-                total += float(np.mean([rewards[name] for name in names]))
-            returns.append(total)
-    finally:
-        env.close()
-    return returns
 
+    def observe(obs: dict[str, np.ndarray]) -> np.ndarray:
+        return np.stack([np.asarray(obs[n], dtype=np.float32).reshape(-1) for n in names])
 
-def _check_actions(actions: np.ndarray, shape: tuple[int, ...]) -> None:
-    if actions.shape != shape or not np.issubdtype(actions.dtype, np.integer):
-        raise ConfigError(
-            f"actions of shape {actions.shape} and dtype {actions.dtype}; "
-            f"accepted: shape {shape}, integers 0..{NUM_ACTIONS - 1}"
-        )
-    if actions.size and (actions.min() < 0 or actions.max() >= NUM_ACTIONS):
-        raise ConfigError(f"an action outside 0..{NUM_ACTIONS - 1}; accepted: 0..{NUM_ACTIONS - 1}")
+    return package_returns(
+        env, observe, policy, episodes,
+        lambda j: episode_seed(seed, 0, j, evaluation=True), NUM_ACTIONS,
+    )  # fmt: skip
 
 
 # -- the twin ------------------------------------------------------------------------------
@@ -607,7 +586,7 @@ class VecPursuit:
         if not self._started:
             raise ConfigError("VecPursuit.step before reset; accepted: call reset() first")
         acts = torch.as_tensor(actions).detach().cpu().numpy()
-        _check_actions(acts, (self.num_envs, self.num_agents))
+        check_actions(acts, (self.num_envs, self.num_agents), NUM_ACTIONS)
         reward, terminated, truncated = self.cycle(acts.astype(np.int64))
         done = terminated | truncated
         self.returns += reward.mean(1)

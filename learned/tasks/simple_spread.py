@@ -55,7 +55,7 @@ import numpy as np
 import torch
 
 from decentral.errors import ConfigError
-from decentral.learned.tasks import TaskStep
+from decentral.learned.tasks import TaskStep, package_returns
 
 if TYPE_CHECKING:
     from mpe2._mpe_utils.core import World
@@ -233,33 +233,11 @@ def evaluate_package(
     the package's generator, so a call is reproducible (given a deterministic policy).
     """
     env = make_package_env(config)
-    names = list(env.possible_agents)
     world = env.unwrapped.world
-    returns = []
-    try:
-        for episode in range(episodes):
-            env.reset(seed=seed if episode == 0 else None)
-            total = 0.0
-            while env.agents:
-                obs = observe_k_nearest(world, config.k).astype(np.float32)
-                actions = np.asarray(policy(obs))
-                if (
-                    actions.shape != (len(names),)
-                    or not np.issubdtype(actions.dtype, np.integer)
-                    or not ((actions >= 0) & (actions < NUM_ACTIONS)).all()
-                ):
-                    raise ConfigError(
-                        f"the policy returned actions {actions.tolist()} of dtype {actions.dtype}; "
-                        f"accepted: shape ({len(names)},), integers 0..{NUM_ACTIONS - 1}"
-                    )
-                _, rewards, _, _, _ = env.step(
-                    {name: int(a) for name, a in zip(names, actions, strict=True)}
-                )
-                total += float(np.mean([rewards[name] for name in names]))
-            returns.append(total)
-    finally:
-        env.close()
-    return returns
+    return package_returns(
+        env, lambda _obs: observe_k_nearest(world, config.k).astype(np.float32), policy,
+        episodes, lambda j: seed if j == 0 else None, NUM_ACTIONS,
+    )  # fmt: skip
 
 
 # -- the twin ------------------------------------------------------------------------------
