@@ -120,68 +120,22 @@ def observability(
 ) -> None:
     """How much must each agent see? Train every observation setting over seeds, then
     print the final-performance table; curves (CSV, PNG) and provenance go to OUT/TASK/."""
-    import os
+    from decentral.learned import obs_results
+    from decentral.learned.obs_sweep import run_sweep
 
-    from decentral.learned import obs_results, obs_sweep
-    from decentral.learned.seeds import parse_seeds
-    from decentral.provenance import provenance
-    from decentral.storage import prepare_output_dir
+    def say(text: str) -> None:
+        console.print(text, highlight=False, markup=False, soft_wrap=True)
 
-    spec = obs_sweep.get_task(task)
-    budget = spec.quick if quick else spec.full
-    chosen = obs_sweep.parse_settings(spec, settings, quick)
-    seed_list = tuple(parse_seeds(seeds)) if seeds is not None else budget.seeds
-    for name, value in (("--steps", steps), ("--evals", evals), ("--eval-episodes", eval_episodes)):
-        if value is not None and value < 1:
-            raise ConfigError(f"{name} must be >= 1, got {value}")
-    if task == "reach" and eval_episodes is not None and eval_episodes < 4:
-        raise ConfigError(
-            f"--eval-episodes for reach must be >= 4 (p1-p3 + random), got {eval_episodes}"
-        )
-    if workers < 0:
-        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
-    budget = obs_sweep.Budget(
-        chosen, seed_list, steps or budget.steps, evals or budget.evals,
-        eval_episodes or budget.eval_episodes,
+    result = run_sweep(
+        task, settings, seeds, steps, evals, eval_episodes, workers, backend, address, out,
+        quick, say=say,
     )  # fmt: skip
-    prepare_output_dir(out / spec.name)
-    jobs = obs_sweep.jobs_for(spec, chosen, seed_list, budget, out)
-    done = sum(j.done for j in jobs)
-    if done:
-        console.print(f"resuming: {done} of {len(jobs)} runs already in {out}/{spec.name}/")
-    workers = workers or os.cpu_count() or 1
-    results = obs_sweep.run_jobs(jobs, workers, backend, address)
-    failed = {k: v["failed"] for k, v in results.items() if "failed" in v}
-    table = obs_results.aggregate(out, spec.name, chosen)
-    if spec.name == "reach":
-        classical = out / spec.name / "classical.csv"
-        if not classical.is_file():  # the classical pair on the same rungs (once)
-            console.print("the classical decentralized pair (ikpi-decentralized) on each rung ...")
-            rows = obs_sweep.classical_ladder(chosen, budget.eval_episodes)
-            obs_sweep.write_table(classical, rows)
-        console.print(classical.read_text(), highlight=False, markup=False, soft_wrap=True)
-    import contextlib
-    from importlib.metadata import PackageNotFoundError, version
-
-    packages = {}
-    for name in ("mpe2", "pettingzoo", "torch"):
-        with contextlib.suppress(PackageNotFoundError):
-            packages[name] = version(name)
-    meta = provenance(
-        packages=packages,
-        task=spec.name, settings=list(chosen), seeds=list(seed_list), steps=budget.steps,
-        evals=budget.evals, eval_episodes=budget.eval_episodes, quick=quick, backend=backend,
-    )  # fmt: skip
-    (out / spec.name / "provenance.json").write_text(json.dumps(meta, indent=1, default=str))
-    console.print(
-        obs_results.format_table(table["rows"]), highlight=False, markup=False, soft_wrap=True
-    )
-    for key, reason in failed.items():
-        console.print(f"[red]failed[/red] {key}: {reason}", markup=True, highlight=False)
-    extra = ", robustness.png, classical.csv" if spec.name == "reach" else ""
-    console.print(
-        f"wrote {out}/{spec.name}/ (final.csv, curves.csv, curves.png{extra}, provenance.json)"
-    )
+    if "classical" in result:
+        say(result["classical"])
+    say(obs_results.format_table(result["rows"]))
+    for key, reason in result["failed"].items():
+        say(f"failed {key}: {reason}")
+    say(f"wrote {out}/{task}/ ({', '.join(result['files'])})")
 
 
 def register(app: typer.Typer) -> None:

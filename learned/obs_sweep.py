@@ -541,3 +541,97 @@ class _Progress:
     def __exit__(self, *exc: Any) -> None:
         if self.enabled:
             self.bar.__exit__(*exc)
+
+
+# --- the whole sweep -------------------------------------------------------------------
+
+
+def run_sweep(
+    task: str,
+    settings: str | None = None,
+    seeds: str | None = None,
+    steps: int | None = None,
+    evals: int | None = None,
+    eval_episodes: int | None = None,
+    workers: int = 0,
+    backend: str = "local",
+    address: str | None = None,
+    out: str | Path = "runs/observability",
+    quick: bool = False,
+    progress: bool = True,
+    say: Any = print,
+) -> dict[str, Any]:
+    """``decentral bench observability``: check the options, run the runs not yet done,
+    aggregate, write provenance. Returns the final table's ``rows``, the ``failed`` runs
+    and the ``files`` written (plus ``classical``, the classical pair's table, for reach)."""
+    import contextlib
+    import os
+    from importlib.metadata import PackageNotFoundError, version
+
+    from decentral.learned import obs_results
+    from decentral.learned.seeds import parse_seeds
+    from decentral.provenance import provenance
+    from decentral.storage import prepare_output_dir
+
+    spec = get_task(task)
+    default = spec.quick if quick else spec.full
+    chosen = parse_settings(spec, settings, quick)
+    seed_list = tuple(parse_seeds(seeds)) if seeds is not None else default.seeds
+    for name, value in (("--steps", steps), ("--evals", evals), ("--eval-episodes", eval_episodes)):
+        if value is not None and value < 1:
+            raise ConfigError(f"{name} must be >= 1, got {value}")
+    if task == "reach" and eval_episodes is not None and eval_episodes < 4:
+        raise ConfigError(
+            f"--eval-episodes for reach must be >= 4 (p1-p3 + random), got {eval_episodes}"
+        )
+    if workers < 0:
+        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    budget = Budget(
+        chosen, seed_list, steps or default.steps, evals or default.evals,
+        eval_episodes or default.eval_episodes,
+    )  # fmt: skip
+    out = Path(out)
+    folder = prepare_output_dir(out / spec.name)
+    jobs = jobs_for(spec, chosen, seed_list, budget, out)
+    done = sum(j.done for j in jobs)
+    if done:
+        say(f"resuming: {done} of {len(jobs)} runs already in {folder}/")
+    results = run_jobs(jobs, workers or os.cpu_count() or 1, backend, address, progress)
+    table = obs_results.aggregate(out, spec.name, chosen)
+    files = ["final.csv", "curves.csv", "curves.png"]
+    answer: dict[str, Any] = {"rows": table["rows"]}
+    if spec.name == "reach":
+        answer["classical"] = _classical_table(folder / "classical.csv", chosen, budget, say)
+        files += ["robustness.png", "classical.csv"]
+    packages = {}
+    for name in ("mpe2", "pettingzoo", "torch"):
+        with contextlib.suppress(PackageNotFoundError):
+            packages[name] = version(name)
+    meta = provenance(
+        packages=packages, task=spec.name, settings=list(chosen), seeds=list(seed_list),
+        steps=budget.steps, evals=budget.evals, eval_episodes=budget.eval_episodes,
+        trainer=spec.trainer, quick=quick, backend=backend,
+    )  # fmt: skip
+    (folder / "provenance.json").write_text(json.dumps(meta, indent=1, default=str))
+    answer["failed"] = {k: v["failed"] for k, v in results.items() if "failed" in v}
+    answer["files"] = [*files, "provenance.json"]
+    return answer
+
+
+def _classical_table(path: Path, settings: Sequence[str], budget: Budget, say: Any) -> str:
+    """The classical pair on the rungs (:func:`classical_ladder`); rungs already in ``path``
+    are kept, only new ones are run. Returns the chosen rungs' rows as CSV text."""
+    known: dict[str, dict[str, Any]] = {}
+    if path.is_file():
+        with path.open() as f:
+            known = {r["setting"]: r for r in csv.DictReader(f)}
+    missing = [s for s in settings if s not in known]
+    if missing:
+        say(f"the classical decentralized pair (ikpi-decentralized) on {', '.join(missing)} ...")
+        known.update({r["setting"]: r for r in classical_ladder(missing, budget.eval_episodes)})
+        write_table(path, list(known.values()))
+    chosen = path.with_suffix(".chosen.csv")
+    write_table(chosen, [known[s] for s in settings])
+    text = chosen.read_text()
+    chosen.unlink()
+    return text
