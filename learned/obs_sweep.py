@@ -630,8 +630,11 @@ def _classical_table(path: Path, settings: Sequence[str], budget: Budget, say: A
         say(f"the classical decentralized pair (ikpi-decentralized) on {', '.join(missing)} ...")
         known.update({r["setting"]: r for r in classical_ladder(missing, budget.eval_episodes)})
         write_table(path, list(known.values()))
-    chosen = path.with_suffix(".chosen.csv")
-    write_table(chosen, [known[s] for s in settings])
-    text = chosen.read_text()
-    chosen.unlink()
-    return text
+    import io
+
+    rows = [known[s] for s in settings]
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
+    writer.writeheader()
+    writer.writerows(rows)
+    return text.getvalue()
