@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 AGGREGATES = ("final.csv", "curves.csv", "curves.png", "provenance.json", "robustness.png",
-              "classical.csv")  # fmt: skip
+              "classical.csv", "reference.csv")  # fmt: skip
 PER_RUN = ("curve.csv", "summary.json", "marl-partial_curve.csv")
 
 
