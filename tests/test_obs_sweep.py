@@ -131,3 +131,18 @@ def test_a_missing_task_package_names_the_extra(monkeypatch, task, module):
     monkeypatch.setitem(sys.modules, module, None)  # import mpe2 -> ImportError
     with pytest.raises(ConfigError, match=r"pip install 'decentral\[marl\]'"):
         obs_sweep.task_config(task, 4 if task == "simple-spread" else 7)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"steps": 0}, "--steps must be >= 1, got 0"),
+        ({"workers": -1}, "--workers must be >= 1"),
+        ({"eval_episodes": 3}, r"--eval-episodes for reach must be >= 4"),
+        ({"seeds": "x"}, "seed"),
+    ],
+)
+def test_run_sweep_checks_its_options_before_running_anything(tmp_path, options, message):
+    with pytest.raises(ConfigError, match=message):
+        obs_sweep.run_sweep("reach", out=tmp_path, progress=False, **options)
+    assert not (tmp_path / "reach").exists()  # nothing written, nothing run
