@@ -53,8 +53,12 @@ def _registered() -> dict[str, Any]:
 
 
 def available_controllers() -> dict[str, str]:
-    """Registered controller names -> their import paths."""
+    """Registered controller names -> their import paths (scanned once per process; after
+    installing a plug-in at run time, call ``available_controllers.cache_clear()``)."""
     return {name: ep.value for name, ep in _registered().items()}
+
+
+available_controllers.cache_clear = _registered.cache_clear  # type: ignore[attr-defined]
 
 
 F = TypeVar("F", bound=Callable[..., Any])

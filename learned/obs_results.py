@@ -128,8 +128,11 @@ def plot_robustness(rows: list[dict[str, Any]], path: Path) -> Path:
         ax.errorbar(x + (i - 1) * 0.08, mean, yerr=[low, high], marker="o", capsize=3, label=c)
     ax.set_xticks(x, [r["setting"] for r in rows], rotation=15, fontsize=8)
     ax.set_yscale("log")
-    ax.set_ylabel("gap to the optimum [mm] (mean; bars: seed min-max)")
-    ax.set_title("reach: robustness against what each agent sees (least -> most)")
+    ax.set_ylabel("gap to the optimum [mm]")
+    ax.set_title(
+        "reach: gap by what each agent sees (least -> most)\nmean over seeds, bars: seed min-max",
+        fontsize=10,
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -175,13 +178,14 @@ def plot_curves(rows: list[dict[str, Any]], path: Path, task: SweepTask) -> Path
         ax.fill_between(x, [r["low"] for r in mine], [r["high"] for r in mine], alpha=0.2)
     seeds = max((r["seeds"] for r in rows), default=0)
     ax.set_xlabel("environment steps")
+    where = "its tested twin" if task.trainer.get("curve_on") == "twin" else "the package"
     ax.set_ylabel(
         "MuJoCo median final distance [m]"
         if task.name == "reach"
-        else "return on the package (IQM, 95 % CI)"
+        else f"return on {where} (IQM, 95 % CI)"
     )
-    ax.set_title(f"{task.name}: learning curves over {seeds} seeds by {task.setting}")
-    ax.legend(fontsize=8)
+    ax.set_title(f"{task.name}: learning curves, {seeds} seeds per setting", fontsize=10)
+    ax.legend(fontsize=8, title=task.setting, title_fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
