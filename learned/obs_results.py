@@ -142,13 +142,22 @@ def plot_robustness(rows: list[dict[str, Any]], path: Path) -> Path:
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     """The final table as aligned text (numbers to 3 significant digits; the reach table as
-    ``gap mean [seed min, max]`` in mm per condition)."""
+    ``gap mean [seed min-max]`` in mm per condition, ``n`` seeds, ``ok`` the nominal success
+    rate), to fit 80 columns."""
     if rows and "nominal_gap_mm" in rows[0]:
+
+        def mm(x: float) -> str:
+            return f"{x:.0f}" if x >= 10 else f"{x:.1f}"
+
+        def cell(r: dict[str, Any], c: str) -> str:
+            lo, hi = r[f"{c}_gap_mm_min"], r[f"{c}_gap_mm_max"]
+            return f"{mm(r[f'{c}_gap_mm'])} [{mm(lo)}-{mm(hi)}]"
+
+        short = {"nominal": "nominal", "disabled_arm": "disabled", "perturbed_start": "perturbed"}
         rows = [
-            {"setting": r["setting"], "seeds": r["seeds"],
-             **{f"{c} gap [mm]": f"{r[f'{c}_gap_mm']:.3g} [{r[f'{c}_gap_mm_min']:.3g}, "
-                f"{r[f'{c}_gap_mm_max']:.3g}]" for c in REACH_CONDITIONS},
-             "nominal success": f"{r['nominal_success']:.2f}"}
+            {"setting": r["setting"], "n": r["seeds"],
+             **{short.get(c, c): cell(r, c) for c in REACH_CONDITIONS},
+             "ok": f"{r['nominal_success']:.2f}"}
             for r in rows
         ]  # fmt: skip
     if not rows:
