@@ -136,6 +136,9 @@ def observability(
     for key, reason in result["failed"].items():
         say(f"failed {key}: {reason}")
     say(f"wrote {out}/{task}/ ({', '.join(result['files'])})")
+    if result["failed"] and not result["rows"]:
+        say(f"decentral: error: all {len(result['failed'])} runs failed; reasons above")
+        raise typer.Exit(1)
 
 
 def register(app: typer.Typer) -> None:

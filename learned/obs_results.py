@@ -81,7 +81,8 @@ def aggregate(out: str | Path, task_name: str, settings: Sequence[Any]) -> dict[
         )  # fmt: skip
     columns = ("setting", "step", "seeds", "iqm", "low", "high", "mean")
     write_rows(folder / "curves.csv", curve_rows, columns)
-    plot_curves(curve_rows, folder / "curves.png", task)
+    if curve_rows:
+        plot_curves(curve_rows, folder / "curves.png", task)
     if task.name == "reach":
         return {"rows": rows}
     write_rows(folder / "final.csv", table, ("setting", "seeds", "final_iqm", "low", "high",

@@ -111,6 +111,8 @@ def parse_settings(task: SweepTask, text: str | None, quick: bool) -> tuple[Any,
     """``"2,4,8"`` (or the budget's default) checked against what ``task`` can take."""
     budget = task.quick if quick else task.full
     if text is None:
+        for setting in budget.settings:
+            task_config(task.name, setting)  # a missing package is named before any run
         return budget.settings
     items = [s.strip() for s in text.split(",") if s.strip()]
     if not items:

@@ -146,3 +146,11 @@ def test_run_sweep_checks_its_options_before_running_anything(tmp_path, options,
     with pytest.raises(ConfigError, match=message):
         obs_sweep.run_sweep("reach", out=tmp_path, progress=False, **options)
     assert not (tmp_path / "reach").exists()  # nothing written, nothing run
+
+
+def test_default_settings_are_checked_for_the_package_too(monkeypatch):
+    for name in [m for m in sys.modules if m == "mpe2" or m.startswith("mpe2.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "mpe2", None)
+    with pytest.raises(ConfigError, match=r"decentral\[marl\]"):
+        parse_settings(get_task("simple-spread"), None, quick=True)
