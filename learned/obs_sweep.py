@@ -291,12 +291,17 @@ def _marl_job(job: Job, report: Any) -> dict[str, Any]:
             return evaluate_twin(job, policy, job.eval_episodes, eval_seed)
         return _task_module(job.task).evaluate_package(policy, config, job.eval_episodes, eval_seed)
 
+    last: dict[str, Any] = {}  # the latest curve evaluation: (step, returns)
+
     def callback(partial, row) -> bool:
         record = {"step": row["step"], "train_return": row["episode_return"]}
         if points and row["step"] >= points[0]:
             while points and row["step"] >= points[0]:
                 points.pop(0)
-            mean = float(np.mean(evaluation(partial.actor, partial.obs_rms, curve_on)))
+            last.update(
+                step=row["step"], returns=evaluation(partial.actor, partial.obs_rms, curve_on)
+            )
+            mean = float(np.mean(last["returns"]))
             record["eval_return"] = mean
             if report is not None:
                 report.put((_key(job), row["step"] / job.steps, mean))
@@ -304,7 +309,10 @@ def _marl_job(job: Job, report: Any) -> dict[str, Any]:
         return False
 
     result = learn_task(task, cfg, callback)
-    final_returns = evaluation(result.actor, result.obs_rms, "package")
+    if curve_on == "package" and last.get("step") == result.steps:
+        final_returns = last["returns"]  # the curve's last point is that evaluation already
+    else:
+        final_returns = evaluation(result.actor, result.obs_rms, "package")
     rows[-1]["package_return"] = float(np.mean(final_returns))
     columns = ("step", "train_return", "eval_return", "package_return")
     write_rows(job.folder / "curve.csv", rows, columns)
