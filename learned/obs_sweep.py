@@ -482,22 +482,9 @@ def _on_pool(todo: Sequence[Job], workers: int, view: _Progress, results: dict) 
 
 
 def _on_ray(todo, workers, address, view, results) -> None:
-    import contextlib
+    from decentral.backends.ray import session
 
-    from decentral.backends.ray import _import_ray, runtime_env
-
-    ray = _import_ray()
-    with contextlib.ExitStack() as stack:
-        if not ray.is_initialized():
-            try:
-                if address:
-                    env = stack.enter_context(runtime_env([]))
-                    ray.init(address=address, runtime_env=env, log_to_driver=False)
-                else:
-                    ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-            except Exception as exc:
-                raise ConfigError(f"could not start Ray: {type(exc).__name__}: {exc}") from None
-            stack.callback(ray.shutdown)
+    with session([], workers, address) as ray:  # decentral itself is all the jobs need
         from ray.util.queue import Queue
 
         report = Queue()

@@ -267,11 +267,25 @@ def run_specs(
     """
     if not specs:
         return
+    with session(specs, workers, address, pip) as ray:
+        _drain(ray, specs, finish)
+
+
+@contextlib.contextmanager
+def session(
+    specs: Sequence[EpisodeSpec],
+    workers: int | None = None,
+    address: str | None = None,
+    pip: bool = True,
+) -> Iterator[Any]:
+    """The ``ray`` module, connected as :func:`run_specs` describes (a cluster at
+    ``address`` or ``RAY_ADDRESS`` with the runtime_env ``specs`` need, else a local Ray of
+    ``workers`` CPUs) and shut down on exit if this call started it; a Ray the caller
+    initialised is used as it is."""
     ray = _import_ray()
     address = address or os.environ.get("RAY_ADDRESS") or None
-    started = not ray.is_initialized()
     with contextlib.ExitStack() as stack:
-        if started:
+        if not ray.is_initialized():
             try:
                 if address is not None:
                     env = stack.enter_context(runtime_env(specs, pip))
@@ -289,7 +303,7 @@ def run_specs(
                 where = f"at {address!r}" if address else "locally"
                 raise ConfigError(f"could not start Ray {where}: {_first_line(exc)}") from None
             stack.callback(ray.shutdown)
-        _drain(ray, specs, finish)
+        yield ray
 
 
 def _drain(ray: Any, specs: Sequence[EpisodeSpec], finish: Callable[[dict], None]) -> None:
