@@ -207,10 +207,40 @@ def run_job(job: Job, report: Any = None) -> dict[str, Any]:
     summary = _reach_job(job, report) if job.task == "reach" else _marl_job(job, report)
     summary.update(
         task=job.task, setting=job.setting, seed=job.seed, steps=job.steps,
-        wall_time=time.time() - started,
+        wall_time=time.time() - started, provenance=_run_provenance(),
     )  # fmt: skip
     (job.folder / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
     return summary
+
+
+def _run_provenance() -> dict[str, Any]:
+    """What this run was trained with (its commit, versions, machine, time): a sweep resumed
+    over several sessions mixes commits, so the aggregate's own provenance cannot say."""
+    import contextlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    from decentral.provenance import provenance
+
+    meta = provenance()
+    meta.pop("config", None)
+    for name in ("mpe2", "pettingzoo"):
+        with contextlib.suppress(PackageNotFoundError):
+            meta["versions"][name] = version(name)
+    return meta
+
+
+def training_commits(summaries: Sequence[dict[str, Any]]) -> dict[str, int]:
+    """How many runs each commit trained (``"unrecorded"``: runs from before runs recorded
+    their provenance)."""
+    counts: dict[str, int] = {}
+    for summary in summaries:
+        commit = summary.get("provenance", {}).get("git_commit", "unrecorded")
+        counts[commit] = counts.get(commit, 0) + 1
+    return counts
+
+
+def _summary(job: Job) -> dict[str, Any]:
+    return json.loads((job.folder / "summary.json").read_text())
 
 
 def _run_job_safely(job: Job, report: Any = None) -> dict[str, Any]:
@@ -608,6 +638,7 @@ def run_sweep(
         packages=packages, task=spec.name, settings=list(chosen), seeds=list(seed_list),
         steps=budget.steps, evals=budget.evals, eval_episodes=budget.eval_episodes,
         trainer=spec.trainer, quick=quick, backend=backend,
+        training_commits=training_commits([_summary(j) for j in jobs if j.done]),
     )  # fmt: skip
     (folder / "provenance.json").write_text(json.dumps(meta, indent=1, default=str))
     answer["failed"] = {k: v["failed"] for k, v in results.items() if "failed" in v}

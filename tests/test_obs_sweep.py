@@ -98,6 +98,11 @@ def test_a_failing_job_is_recorded_and_the_rest_finish_and_resume(tmp_path):
     assert again == {} and (good.folder / "summary.json").stat().st_mtime_ns == before
 
 
+def test_training_commits_counts_runs_by_their_recorded_commit():
+    runs = [{"provenance": {"git_commit": "a"}}, {"provenance": {"git_commit": "a"}}, {}]
+    assert obs_sweep.training_commits(runs) == {"a": 2, "unrecorded": 1}
+
+
 def test_classical_pair_applies_only_where_its_signals_are_seen():
     rows = obs_sweep.classical_ladder(["local-no-ee"], targets=4)
     assert rows[0]["applies"].startswith("no: ObservationError")
@@ -117,7 +122,11 @@ def test_cli_trains_evaluates_on_the_package_and_resumes(monkeypatch, capsys, tm
         assert (folder / name).is_file(), name
     summary = json.loads((folder / setting / "seed1" / "summary.json").read_text())
     assert summary["final_return_on"] == "package" and len(summary["final_returns"]) == 1
-    assert json.loads((folder / "provenance.json").read_text())["config"]["seeds"] == [1]
+    run = summary["provenance"]
+    assert run["git_commit"] and "torch" in run["versions"] and "created" in run
+    meta = json.loads((folder / "provenance.json").read_text())
+    assert meta["config"]["seeds"] == [1]
+    assert meta["config"]["training_commits"] == {run["git_commit"]: 1}
     code, out, _ = _cli(monkeypatch, capsys, *args)
     assert code == 0 and "resuming: 1 of 1 runs" in out
 
