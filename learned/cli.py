@@ -15,6 +15,12 @@ from decentral.errors import ConfigError
 console = Console()
 
 
+_RAY_PIP_HELP = (
+    "with --address: the cluster's nodes get decentral's requirements pinned to this "
+    "machine's versions through Ray's runtime_env pip (--no-ray-pip: the nodes have them)"
+)
+
+
 def train(
     algo: Annotated[str, typer.Argument(help="sarl | marl-global | marl-partial")],
     out: Annotated[
@@ -38,6 +44,7 @@ def train(
     address: Annotated[
         str | None, typer.Option(help="with --backend ray: a running cluster's address")
     ] = None,
+    ray_pip: Annotated[bool, typer.Option("--ray-pip/--no-ray-pip", help=_RAY_PIP_HELP)] = True,
     reward: Annotated[
         str, typer.Option(help="tuned (ours) | paper (the paper's exact reward, the ablation)")
     ] = "tuned",
@@ -83,7 +90,7 @@ def train(
         if workers < 0:
             raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
         out = out or Path("runs/seeds")
-        done = train_seeds(algo, chosen, out, workers, backend, address, **options)
+        done = train_seeds(algo, chosen, out, workers, backend, address, ray_pip=ray_pip, **options)
         console.print_json(json.dumps(done, default=str))
         console.print(f"wrote {out}/{algo}/seed{{{','.join(map(str, chosen))}}}/")
         return
@@ -117,6 +124,7 @@ def observability(
     ] = None,
     out: Annotated[Path, typer.Option(help="folder; a rerun resumes")] = Path("runs/observability"),
     quick: Annotated[bool, typer.Option("--quick", help="two settings, small budget")] = False,
+    ray_pip: Annotated[bool, typer.Option("--ray-pip/--no-ray-pip", help=_RAY_PIP_HELP)] = True,
 ) -> None:
     """How much must each agent see? Train every observation setting over seeds, then
     print the final-performance table; curves (CSV, PNG) and provenance go to OUT/TASK/."""
@@ -128,7 +136,7 @@ def observability(
 
     result = run_sweep(
         task, settings, seeds, steps, evals, eval_episodes, workers, backend, address, out,
-        quick, say=say,
+        quick, say=say, ray_pip=ray_pip,
     )  # fmt: skip
     if "classical" in result:
         say(result["classical"])

@@ -20,6 +20,7 @@ over seeds, the final-performance table and figures.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import time
 from collections.abc import Sequence
@@ -431,8 +432,6 @@ def classical_ladder(
 
 
 def _plain(obj: Any) -> Any:
-    import dataclasses
-
     return json.loads(json.dumps(dataclasses.asdict(obj), default=str))
 
 
@@ -460,8 +459,11 @@ def run_jobs(
     backend: str = "local",
     address: str | None = None,
     progress: bool = True,
+    ray_pip: bool = True,
 ) -> dict[str, dict[str, Any]]:
-    """Run the jobs not yet done (``workers`` at a time, locally or on Ray); one failing
+    """Run the jobs not yet done (``workers`` at a time, locally or on Ray: on a cluster
+    the nodes get decentral, and with ``ray_pip`` its pinned requirements, through Ray's
+    runtime_env, and each job's folder comes back from the node that ran it); one failing
     job is recorded in its folder (``FAILED``) and never stops the others."""
     todo = [j for j in jobs if not j.done]
     if backend not in ("local", "ray"):
@@ -471,7 +473,7 @@ def run_jobs(
         return results
     with _Progress([_key(j) for j in todo], progress) as view:
         if backend == "ray":
-            _on_ray(todo, workers, address, view, results)
+            _on_ray(todo, workers, address, view, results, ray_pip)
         else:
             _on_pool(todo, workers, view, results)
     return results
@@ -511,25 +513,31 @@ def _on_pool(todo: Sequence[Job], workers: int, view: _Progress, results: dict) 
                 view.finish(_key(job), "failed" if "failed" in results[_key(job)] else "done")
 
 
-def _on_ray(todo, workers, address, view, results) -> None:
-    from decentral.backends.ray import session
+def _on_ray(todo, workers, address, view, results, pip=True) -> None:
+    from decentral.backends.ray import bring_back, in_scratch, session
 
-    with session([], workers, address) as ray:  # decentral itself is all the jobs need
+    extras = ("marl",) if any(j.task != "reach" for j in todo) else ()  # mpe2, pygame
+    with session([], workers, address, pip, extras) as ray:
         from ray.util.queue import Queue
 
         report = Queue()
-        task = ray.remote(num_cpus=1, max_retries=0)(_run_job_safely)
-        pending = {task.remote(j, report): j for j in todo}
+        task = ray.remote(num_cpus=1, max_retries=0)(in_scratch)
+        pending = {task.remote(_job_into, j, report): j for j in todo}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
             view.drain(report)
             for ref in done:
                 job = pending.pop(ref)
                 try:
-                    _record(job, ray.get(ref), results)
+                    _record(job, bring_back(ray.get(ref), job.out), results)
                 except Exception as exc:
                     _record(job, exc, results)
                 view.finish(_key(job), "failed" if "failed" in results[_key(job)] else "done")
+
+
+def _job_into(folder: str, job: Job, report: Any) -> dict[str, Any]:
+    """:func:`_run_job_safely` writing into ``folder`` instead of ``job.out``."""
+    return _run_job_safely(dataclasses.replace(job, out=folder), report)
 
 
 class _Progress:
@@ -587,6 +595,7 @@ def run_sweep(
     quick: bool = False,
     progress: bool = True,
     say: Any = print,
+    ray_pip: bool = True,
 ) -> dict[str, Any]:
     """``decentral bench observability``: check the options, run the runs not yet done,
     aggregate, write provenance. Returns the final table's ``rows``, the ``failed`` runs
@@ -623,7 +632,7 @@ def run_sweep(
     done = sum(j.done for j in jobs)
     if done:
         say(f"resuming: {done} of {len(jobs)} runs already in {folder}/")
-    results = run_jobs(jobs, workers or os.cpu_count() or 1, backend, address, progress)
+    results = run_jobs(jobs, workers or os.cpu_count() or 1, backend, address, progress, ray_pip)
     table = obs_results.aggregate(out, spec.name, chosen)
     files = ["final.csv", "curves.csv", "curves.png"]
     answer: dict[str, Any] = {"rows": table["rows"]}

@@ -76,11 +76,14 @@ def train_seeds(
     backend: str = "local",
     address: str | None = None,
     progress: bool = True,
+    ray_pip: bool = True,
     **options: Any,
 ) -> list[dict[str, Any]]:
     """Train ``algo`` once per seed, ``workers`` at a time (0: all cores) on a local pool
     of spawned processes, or as Ray tasks (``backend="ray"``, a local Ray or the cluster
-    at ``address``); one rich progress bar per seed. ``options`` go to :func:`train`
+    at ``address``, whose nodes get decentral, and with ``ray_pip`` its pinned
+    requirements, through Ray's runtime_env; each seed's folder comes back from the node
+    that trained it); one rich progress bar per seed. ``options`` go to :func:`train`
     (``total_steps``, ``eval_every``, ``reward``, PPOConfig fields). Returns a summary per
     seed, in seed order."""
     if algo not in ALGOS:
@@ -88,13 +91,16 @@ def train_seeds(
     if backend not in ("local", "ray"):
         raise ConfigError(f"unknown backend {backend!r}; accepted: local, ray")
     workers = min(workers or os.cpu_count() or 1, len(seeds))
-    runner = _run_ray if backend == "ray" else _run_local
+    out = str(Path(out).resolve())
     with _ProgressView(algo, seeds, options.get("total_steps"), progress) as view:
-        results = runner(algo, seeds, str(Path(out).resolve()), options, workers, address, view)
+        if backend == "ray":
+            results = _run_ray(algo, seeds, out, options, workers, address, view, ray_pip)
+        else:
+            results = _run_local(algo, seeds, out, options, workers, view)
     return [results[s] for s in seeds]
 
 
-def _run_local(algo, seeds, out, options, workers, address, view) -> dict[int, dict]:
+def _run_local(algo, seeds, out, options, workers, view) -> dict[int, dict]:
     import multiprocessing
 
     context = multiprocessing.get_context("spawn")
@@ -112,37 +118,30 @@ def _run_local(algo, seeds, out, options, workers, address, view) -> dict[int, d
         return results
 
 
-def _run_ray(algo, seeds, out, options, workers, address, view) -> dict[int, dict]:
-    from decentral.backends.ray import _import_ray
+def _run_ray(algo, seeds, out, options, workers, address, view, pip=True) -> dict[int, dict]:
+    """Each seed as a Ray task (on a cluster: decentral reaches the nodes through the
+    runtime_env, and each seed's folder comes back from the worker's disk)."""
+    from decentral.backends.ray import bring_back, in_scratch, session
 
-    ray = _import_ray()
-    started = not ray.is_initialized()
-    if started:
-        try:
-            if address:
-                ray.init(address=address, log_to_driver=False)
-            else:
-                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        except Exception as exc:
-            raise ConfigError(f"could not start Ray: {type(exc).__name__}: {exc}") from None
-    try:
+    with session([], workers, address, pip) as ray:
         from ray.util.queue import Queue
 
         report = Queue()
-        task = ray.remote(num_cpus=1, max_retries=0)(_train_one)
-        refs = {task.remote(algo, s, out, options, report): s for s in seeds}
+        task = ray.remote(num_cpus=1, max_retries=0)(in_scratch)
+        refs = {task.remote(_train_into, algo, s, options, report): s for s in seeds}
         results: dict[int, dict] = {}
         while refs:
             done, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
             view.drain(report)
             for ref in done:
                 seed = refs.pop(ref)
-                results[seed] = ray.get(ref)
+                results[seed] = bring_back(ray.get(ref), out)
                 view.finish(seed)
         return results
-    finally:
-        if started:
-            ray.shutdown()
+
+
+def _train_into(folder: str, algo: str, seed: int, options: dict[str, Any], report: Any) -> dict:
+    return _train_one(algo, seed, folder, options, report)
 
 
 class _ProgressView:

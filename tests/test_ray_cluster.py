@@ -6,6 +6,7 @@ import, which reaches the workers through Ray's runtime_env."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 import time
 from pathlib import Path
@@ -144,3 +145,32 @@ def test_the_runtime_env_ships_decentral_the_plug_in_and_pinned_requirements(use
 def test_an_address_needs_the_ray_backend():
     with pytest.raises(ConfigError, match=r"an address .* is for the ray backend"):
         dc.sweep(parse_scenario(SCENARIO), ["ikpi-centralized"], address="ray://head:10001")
+
+
+def test_training_and_the_observability_sweep_bring_their_files_back(
+    cluster, tmp_path, monkeypatch
+):
+    """A node writes on its own disk: each seed's (or run's) folder comes back to ``out``."""
+    pytest.importorskip("mpe2", reason="the marl extra is not installed")
+    from decentral.learned.seeds import train_seeds
+
+    out = tmp_path / "seeds"
+    (done,) = train_seeds("marl-partial", [3], out, backend="ray", address=cluster.address,
+                          progress=False, ray_pip=False, num_envs=16, num_steps=8, threads=1,
+                          total_steps=256)  # fmt: skip
+    folder = (out / "marl-partial" / "seed3").resolve()
+    assert (folder / "DONE").is_file()
+    assert Path(done["checkpoint"]).is_file() and Path(done["checkpoint"]).is_relative_to(folder)
+
+    obs = tmp_path / "obs"
+    monkeypatch.setattr(sys, "argv", ["decentral", "bench", "observability", "simple-spread",
+                                      "--settings", "2", "--seeds", "1", "--steps", "3200",
+                                      "--evals", "1", "--eval-episodes", "1", "--backend", "ray",
+                                      "--address", cluster.address, "--no-ray-pip", "--out",
+                                      str(obs)])  # fmt: skip
+    with pytest.raises(SystemExit) as end:
+        main()
+    assert not end.value.code
+    run = obs / "simple-spread" / "2" / "seed1"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["final_return_on"] == "package" and (run / "curve.csv").is_file()

@@ -161,14 +161,20 @@ def _stage_metadata(dist: Distribution, stage: Path) -> Path:
 _REQUIREMENT = re.compile(r"\s*([A-Za-z0-9][A-Za-z0-9._-]*)\s*(\[[^\]]*\])?\s*([^;]*)(;.*)?$")
 
 
-def _pins(dists: Sequence[Distribution]) -> list[str]:
-    """``name==version`` for every requirement of ``dists`` installed here (extras and
-    requirements whose marker leaves them out here are not installed, so not pinned)."""
+_EXTRA = re.compile(r"""extra\s*==\s*['"]([^'"]+)['"]""")
+
+
+def _pins(dists: Sequence[Distribution], extras: Sequence[str] = ()) -> list[str]:
+    """``name==version`` for every requirement of ``dists`` installed here: the base ones
+    and those of the named ``extras`` (requirements not installed here are not pinned)."""
     pins: dict[str, str] = {}
     for dist in dists:
         for requirement in dist.requires or ():
             match = _REQUIREMENT.match(requirement)
-            if not match or (match[4] and "extra" in match[4]):
+            if not match:
+                continue
+            extra = _EXTRA.search(match[4] or "")
+            if extra and extra[1] not in extras:
                 continue
             name = match[1]
             if _normalize(name) in _NOT_PINNED:
@@ -201,11 +207,15 @@ def _distributions_of(top: str) -> list[Distribution]:
 
 
 def build_runtime_env(
-    specs: Sequence[EpisodeSpec], stage: str | Path, pip: bool = True
+    specs: Sequence[EpisodeSpec],
+    stage: str | Path,
+    pip: bool = True,
+    extras: Sequence[str] = (),
 ) -> dict[str, Any]:
     """The ``runtime_env`` that gives Ray workers on other machines what ``specs`` need
-    (see the module docstring); the folders it ships are staged under ``stage``, which must
-    outlive the ``ray.init`` that uploads them."""
+    (see the module docstring), with the requirements of decentral's ``extras`` too (e.g.
+    ``"marl"`` for the observability sweep's benchmark tasks); the folders it ships are
+    staged under ``stage``, which must outlive the ``ray.init`` that uploads them."""
     stage = Path(stage)
     stdlib = set(getattr(sys, "stdlib_module_names", ())) | set(sys.builtin_module_names)
     modules, dists = _needs(specs)
@@ -224,7 +234,7 @@ def build_runtime_env(
         "py_modules": [str(p) for p in [*shipped, *metadata]],
         "excludes": list(EXCLUDES),
     }
-    pins = _pins(list(unique.values())) if pip else []
+    pins = _pins(list(unique.values()), extras) if pip else []
     if pins:
         env["pip"] = {
             "packages": pins,
@@ -235,11 +245,13 @@ def build_runtime_env(
 
 
 @contextlib.contextmanager
-def runtime_env(specs: Sequence[EpisodeSpec], pip: bool = True) -> Iterator[dict[str, Any]]:
+def runtime_env(
+    specs: Sequence[EpisodeSpec], pip: bool = True, extras: Sequence[str] = ()
+) -> Iterator[dict[str, Any]]:
     """:func:`build_runtime_env` in a temporary folder removed on exit. For a Ray you
     connect yourself: ``with runtime_env(specs) as env: ray.init(address, runtime_env=env)``."""
     with tempfile.TemporaryDirectory(prefix="decentral-ray-") as stage:
-        yield build_runtime_env(specs, stage, pip)
+        yield build_runtime_env(specs, stage, pip, extras)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -277,18 +289,19 @@ def session(
     workers: int | None = None,
     address: str | None = None,
     pip: bool = True,
+    extras: Sequence[str] = (),
 ) -> Iterator[Any]:
     """The ``ray`` module, connected as :func:`run_specs` describes (a cluster at
-    ``address`` or ``RAY_ADDRESS`` with the runtime_env ``specs`` need, else a local Ray of
-    ``workers`` CPUs) and shut down on exit if this call started it; a Ray the caller
-    initialised is used as it is."""
+    ``address`` or ``RAY_ADDRESS`` with the runtime_env ``specs`` and decentral's
+    ``extras`` need, else a local Ray of ``workers`` CPUs) and shut down on exit if this
+    call started it; a Ray the caller initialised is used as it is."""
     ray = _import_ray()
     address = address or os.environ.get("RAY_ADDRESS") or None
     with contextlib.ExitStack() as stack:
         if not ray.is_initialized():
             try:
                 if address is not None:
-                    env = stack.enter_context(runtime_env(specs, pip))
+                    env = stack.enter_context(runtime_env(specs, pip, extras))
                     ray.init(
                         address=address,
                         runtime_env=env,
@@ -331,3 +344,52 @@ def _drain(ray: Any, specs: Sequence[EpisodeSpec], finish: Callable[[dict], None
 
 
 __all__ = ["build_runtime_env", "run_specs", "runtime_env"]
+
+
+def in_scratch(fn: Callable[..., Any], *args: Any) -> tuple[Any, str, dict[str, bytes]]:
+    """Run ``fn(folder, *args)`` with a fresh scratch ``folder`` (on the worker) and return
+    ``(result, folder, files)``: every file written there (relative path -> bytes), the
+    folder removed. A cluster's workers write on their own disks; :func:`bring_back` puts
+    what they wrote where the driver wants it."""
+    with tempfile.TemporaryDirectory(prefix="decentral-job-") as scratch:
+        result = fn(scratch, *args)
+        root = Path(scratch)
+        files = {
+            p.relative_to(root).as_posix(): p.read_bytes()
+            for p in sorted(root.rglob("*"))
+            if p.is_file()
+        }
+    return result, scratch, files
+
+
+#: written last, so that a folder that has them is complete (they mark a job done)
+_MARKERS = ("summary.json", "DONE")
+
+
+def bring_back(answer: tuple[Any, str, dict[str, bytes]], out: str | Path) -> Any:
+    """Write the files of an :func:`in_scratch` answer under ``out`` (done markers last)
+    and return its result, the scratch folder's path replaced by ``out`` in the result's
+    strings and in the text files (a summary naming its checkpoint names it under ``out``)."""
+    result, scratch, files = answer
+    out = Path(out)
+    old, new = scratch.encode(), str(out).encode()
+    for relative in sorted(files, key=lambda r: Path(r).name in _MARKERS):
+        data = files[relative]
+        if old in data:
+            with contextlib.suppress(UnicodeDecodeError):
+                data.decode("utf-8")  # text only: a binary file keeps its bytes
+                data = data.replace(old, new)
+        path = out / relative
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    return _rebased(result, scratch, str(out))
+
+
+def _rebased(value: Any, old: str, new: str) -> Any:
+    if isinstance(value, str):
+        return value.replace(old, new)
+    if isinstance(value, dict):
+        return {k: _rebased(v, old, new) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_rebased(v, old, new) for v in value)
+    return value
