@@ -204,11 +204,11 @@ def run_job(job: Job, report: Any = None) -> dict[str, Any]:
     """Train and evaluate one job; write its folder; return its summary. ``report`` (a
     queue) receives ``(job key, fraction done, latest return)`` as training goes."""
     job.folder.mkdir(parents=True, exist_ok=True)
-    started = time.time()
+    started, trained_with = time.time(), _run_provenance()  # before: commits may follow
     summary = _reach_job(job, report) if job.task == "reach" else _marl_job(job, report)
     summary.update(
         task=job.task, setting=job.setting, seed=job.seed, steps=job.steps,
-        wall_time=time.time() - started, provenance=_run_provenance(),
+        wall_time=time.time() - started, provenance=trained_with,
     )  # fmt: skip
     (job.folder / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
     return summary
@@ -224,6 +224,7 @@ def _run_provenance() -> dict[str, Any]:
 
     meta = provenance()
     meta.pop("config", None)
+    meta["versions"] = dict(meta["versions"])  # provenance() shares its cached dict
     for name in ("mpe2", "pettingzoo"):
         with contextlib.suppress(PackageNotFoundError):
             meta["versions"][name] = version(name)
