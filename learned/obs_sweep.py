@@ -217,18 +217,24 @@ def run_job(job: Job, report: Any = None) -> dict[str, Any]:
 def _run_provenance() -> dict[str, Any]:
     """What this run was trained with (its commit, versions, machine, time): a sweep resumed
     over several sessions mixes commits, so the aggregate's own provenance cannot say."""
-    import contextlib
-    from importlib.metadata import PackageNotFoundError, version
-
     from decentral.provenance import provenance
 
     meta = provenance()
     meta.pop("config", None)
-    meta["versions"] = dict(meta["versions"])  # provenance() shares its cached dict
-    for name in ("mpe2", "pettingzoo"):
-        with contextlib.suppress(PackageNotFoundError):
-            meta["versions"][name] = version(name)
+    meta["versions"] = {**meta["versions"], **_task_packages()}  # a copy: provenance's is cached
     return meta
+
+
+def _task_packages() -> dict[str, str]:
+    """The installed versions of the benchmark tasks' packages (and torch)."""
+    import contextlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    packages = {}
+    for name in ("mpe2", "pettingzoo", "torch"):
+        with contextlib.suppress(PackageNotFoundError):
+            packages[name] = version(name)
+    return packages
 
 
 def training_commits(summaries: Sequence[dict[str, Any]]) -> dict[str, int]:
@@ -601,9 +607,7 @@ def run_sweep(
     """``decentral bench observability``: check the options, run the runs not yet done,
     aggregate, write provenance. Returns the final table's ``rows``, the ``failed`` runs
     and the ``files`` written (plus ``classical``, the classical pair's table, for reach)."""
-    import contextlib
     import os
-    from importlib.metadata import PackageNotFoundError, version
 
     from decentral.learned import obs_results
     from decentral.learned.seeds import parse_seeds
@@ -640,12 +644,8 @@ def run_sweep(
     if spec.name == "reach":
         answer["classical"] = _classical_table(folder / "classical.csv", chosen, budget, say)
         files += ["robustness.png", "classical.csv"]
-    packages = {}
-    for name in ("mpe2", "pettingzoo", "torch"):
-        with contextlib.suppress(PackageNotFoundError):
-            packages[name] = version(name)
     meta = provenance(
-        packages=packages, task=spec.name, settings=list(chosen), seeds=list(seed_list),
+        packages=_task_packages(), task=spec.name, settings=list(chosen), seeds=list(seed_list),
         steps=budget.steps, evals=budget.evals, eval_episodes=budget.eval_episodes,
         trainer=spec.trainer, quick=quick, backend=backend,
         training_commits=training_commits([_summary(j) for j in jobs if j.done]),
