@@ -613,6 +613,7 @@ def run_sweep(
     from decentral.learned.seeds import parse_seeds
     from decentral.provenance import provenance
     from decentral.storage import prepare_output_dir
+    from decentral.sweep import backend_options
 
     spec = get_task(task)
     default = spec.quick if quick else spec.full
@@ -627,6 +628,9 @@ def run_sweep(
         )
     if workers < 0:
         raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    if backend not in ("local", "ray"):
+        raise ConfigError(f"unknown backend {backend!r}; accepted: local, ray")
+    backend_options(backend, address, ray_pip)  # an address needs the ray backend
     budget = Budget(
         chosen, seed_list, steps or default.steps, evals or default.evals,
         eval_episodes or default.eval_episodes,

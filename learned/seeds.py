@@ -90,6 +90,9 @@ def train_seeds(
         raise ConfigError(f"unknown algorithm {algo!r}; accepted: {', '.join(ALGOS)}")
     if backend not in ("local", "ray"):
         raise ConfigError(f"unknown backend {backend!r}; accepted: local, ray")
+    from decentral.sweep import backend_options
+
+    backend_options(backend, address, ray_pip)  # an address needs the ray backend
     workers = min(workers or os.cpu_count() or 1, len(seeds))
     out = str(Path(out).resolve())
     with _ProgressView(algo, seeds, options.get("total_steps"), progress) as view:

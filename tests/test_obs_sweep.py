@@ -27,11 +27,17 @@ def _cli(monkeypatch, capsys, *args):
     return code, out.out, out.err
 
 
-def test_unknown_task_and_bad_settings_are_one_line_errors(monkeypatch, capsys):
+def test_unknown_task_and_bad_settings_are_one_line_errors(monkeypatch, capsys, tmp_path):
     with pytest.raises(ConfigError, match="unknown task 'foo'; accepted: simple-spread"):
         get_task("foo")
     code, _, err = _cli(monkeypatch, capsys, "bench", "observability", "foo")
     assert code == 2 and err.count("\n") == 1 and "accepted" in err
+    for option, message in (("--address=head:6379", "is for the ray backend"),
+                            ("--backend=dask", "accepted: local, ray")):  # fmt: skip
+        code, _, err = _cli(monkeypatch, capsys, "bench", "observability", "pursuit", option,
+                            "--out", str(tmp_path))  # fmt: skip
+        assert code == 2 and err.count("\n") == 1 and message in err, err
+    assert not list(tmp_path.iterdir()), "nothing is created before the options are checked"
     with pytest.raises(ConfigError, match="unknown observation set 'nope'"):
         parse_settings(get_task("reach"), "local,nope", quick=False)
     with pytest.raises(ConfigError, match="not an integer"):

@@ -171,6 +171,8 @@ def test_train_seeds_on_ray(tmp_path):
     assert done[0]["seed"] == 3 and (tmp_path / "marl-partial" / "seed3" / "DONE").is_file()
     with pytest.raises(ConfigError, match="unknown backend 'dask'; accepted: local, ray"):
         train_seeds("sarl", [1], tmp_path, backend="dask")
+    with pytest.raises(ConfigError, match="is for the ray backend; add --backend ray"):
+        train_seeds("sarl", [1], tmp_path, address="head:6379")
 
 
 def test_time_to_success_reads_every_shipped_seed():
