@@ -343,9 +343,6 @@ def _drain(ray: Any, specs: Sequence[EpisodeSpec], finish: Callable[[dict], None
             finish(row)
 
 
-__all__ = ["build_runtime_env", "run_specs", "runtime_env"]
-
-
 def in_scratch(fn: Callable[..., Any], *args: Any) -> tuple[Any, str, dict[str, bytes]]:
     """Run ``fn(folder, *args)`` with a fresh scratch ``folder`` (on the worker) and return
     ``(result, folder, files)``: every file written there (relative path -> bytes), the
@@ -393,3 +390,6 @@ def _rebased(value: Any, old: str, new: str) -> Any:
     if isinstance(value, (list, tuple)):
         return type(value)(_rebased(v, old, new) for v in value)
     return value
+
+
+__all__ = ["bring_back", "build_runtime_env", "in_scratch", "run_specs", "runtime_env", "session"]
