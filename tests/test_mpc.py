@@ -409,3 +409,28 @@ def test_command_bounds_can_freeze_a_command_on_every_stage():
     assert out["arm"][1] == 0.0
     u, _ = controller.predicted()
     assert np.all(u[:, 3] == 0.0) and np.all(np.abs(u) <= 1.0 + 1e-9)
+
+
+def test_controllers_of_one_problem_share_its_build_not_its_state(monkeypatch):
+    """A sweep builds a team per episode: the symbolic OCP is built once per problem and
+    copied, each copy with its own bounds and solver memory; the closed loop is the fresh
+    build's, bit for bit. Casadi's plug-ins keep their memory inside the Function, so those
+    OCPs are built anew."""
+    from decentral.controllers.mpc import controller as mpc_controller
+    from decentral.controllers.mpc.ocp import SolverOptions
+
+    a, b = CentralizedMPC(horizon=5), CentralizedMPC(horizon=5)
+    assert a.ocp.rti.f is b.ocp.rti.f  # the symbolic build, shared
+    assert a.ocp.lbw is not b.ocp.lbw and a.ocp.rti.hpipm is not b.ocp.rti.hpipm
+    assert CentralizedMPC(horizon=6).ocp.rti.f is not a.ocp.rti.f
+    osqp = CentralizedMPC(horizon=5, solver="rti-osqp", compiled=False)
+    options = SolverOptions("rti-osqp", 1, None, None, 0.0, False)
+    assert mpc_controller._BUILT[osqp.problem_key(options)] is None  # each builds its own
+
+    copied = run_episode(Team([b]), TARGETS["p2"], "disabled_arm", duration=1.0)
+    monkeypatch.setattr(mpc_controller.RecedingHorizonMPC, "problem_key", lambda *_: None)
+    fresh = CentralizedMPC(horizon=5)
+    assert fresh.ocp.rti.f is not a.ocp.rti.f
+    built = run_episode(Team([fresh]), TARGETS["p2"], "disabled_arm", duration=1.0)
+    for agent in ("base", "arm"):
+        np.testing.assert_array_equal(copied.trace.commands[agent], built.trace.commands[agent])

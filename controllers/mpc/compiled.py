@@ -120,9 +120,16 @@ def _link_flags(source: str) -> list[str]:
     return [*extra, "-lm"]
 
 
-def library(functions: Sequence[ca.Function], name: str) -> tuple[Path, bool]:
+def library(
+    functions: Sequence[ca.Function], name: str, known: dict | None = None
+) -> tuple[Path, bool]:
     """``(path, compiled_now)``: the cached shared library of ``functions``, compiled first
-    when it is not in the cache; :class:`CompileError` when that fails."""
+    when it is not in the cache; :class:`CompileError` when that fails. ``known``: where
+    the caller keeps the libraries already found for these same functions (the key is the
+    serialized functions, 30 ms each; copies of one controller look it up once)."""
+    where = (name, str(cache_dir()), compiler(), flags())
+    if known is not None and where in known and known[where].exists():
+        return known[where], False
     serialized = [f.serialize() for f in functions]  # faster than generating the source
 
     def source() -> str:
@@ -131,7 +138,10 @@ def library(functions: Sequence[ca.Function], name: str) -> tuple[Path, bool]:
         except Exception as error:  # a plug-in without code generation
             raise CompileError(f"casadi cannot generate C code for {name}: {error}") from None
 
-    return _cached(serialized, name, source, None)
+    path, fresh = _cached(serialized, name, source, None)
+    if known is not None:
+        known[where] = path
+    return path, fresh
 
 
 def hpipm_link_flags() -> list[str]:
@@ -277,10 +287,13 @@ class CompiledFunction:
             self._release(self._mem)
 
 
-def load(functions: Sequence[ca.Function], name: str) -> tuple[list[CompiledFunction], bool]:
+def load(
+    functions: Sequence[ca.Function], name: str, known: dict | None = None
+) -> tuple[list[CompiledFunction], bool]:
     """``(compiled functions, compiled_now)`` for ``functions``, from the cache or compiled
-    now; :class:`CompileError` when there is no compiler or the build fails."""
-    path, fresh = library(functions, name)
+    now (``known``: see :func:`library`); :class:`CompileError` when there is no compiler or
+    the build fails."""
+    path, fresh = library(functions, name, known)
     try:
         lib = ctypes.CDLL(str(path))
     except OSError as error:

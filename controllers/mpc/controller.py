@@ -30,6 +30,8 @@ a zero command, and counts it. :meth:`RecedingHorizonMPC.status` reports per ste
 from __future__ import annotations
 
 import abc
+import copy
+import dataclasses
 import time
 from collections.abc import Iterable, Mapping
 
@@ -102,6 +104,30 @@ class _Shift:
         return w
 
 
+#: the OCPs built in this process, by :meth:`RecedingHorizonMPC.problem_key` (a sweep builds
+#: a team per episode; the symbolic build takes ~0.3 s, a copy of a built OCP a few ms);
+#: None: that OCP's copies would share a solver memory, so each instance builds its own
+_BUILT: dict[tuple, MultipleShootingOCP | None] = {}
+
+
+def _built_ocp(controller: RecedingHorizonMPC, options: SolverOptions) -> MultipleShootingOCP:
+    """The OCP ``controller`` defines: a copy of the one built for its key, with its own
+    bounds and solver memory, where copies get their own memory (the HPIPM and compiled RTI
+    paths); built anew otherwise (casadi's QP and NLP plug-ins keep a memory -- OSQP's warm
+    start, for one -- inside the Function that copies would share, so one episode would
+    leak into the next)."""
+    key = controller.problem_key(options)
+    template = _BUILT.get(key) if key is not None else None
+    if template is not None:
+        return copy.deepcopy(template)
+    ocp = MultipleShootingOCP(controller._define(), options)
+    if key is not None and key not in _BUILT:
+        _BUILT[key] = ocp if ocp.copies_own_solver else None
+        if ocp.copies_own_solver:
+            return copy.deepcopy(ocp)  # the template itself never runs
+    return ocp
+
+
 class RecedingHorizonMPC(Controller):
     """Shared machinery: warm start, shift, fallback, status. Subclasses define the OCP."""
 
@@ -140,7 +166,7 @@ class RecedingHorizonMPC(Controller):
         self.weights = weights or Weights()
         self.time_limit = time_limit
         self.fail_at = frozenset(int(k) for k in fail_at)
-        self.ocp = MultipleShootingOCP(self._define(), options)
+        self.ocp = _built_ocp(self, options)
         if self.ocp.compiled:
             problems.ee_position(np.zeros(3), np.zeros(7), use_c=True)  # load it now
         self.control_dt = DEFAULT_CONTROL_DT
@@ -150,7 +176,21 @@ class RecedingHorizonMPC(Controller):
     # --- subclass hooks -----------------------------------------------------------------
     @abc.abstractmethod
     def _define(self) -> OCPProblem:
-        """The OCP, from ``self.weights``, ``self.horizon`` and ``self.step``."""
+        """The OCP, from ``self.weights``, ``self.horizon`` and ``self.step`` only: it is
+        built once per process for each :meth:`problem_key` and copied for every instance."""
+
+    def problem_key(self, options: SolverOptions) -> tuple | None:
+        """What :meth:`_define` and the transcription depend on: the class, the weights,
+        the horizon and step, the solver options and where compiled code comes from (None:
+        build this instance's OCP anew). A subclass whose OCP reads anything else adds it."""
+        from decentral.controllers.mpc import compiled, solvers
+
+        resolved = solvers.compiled_default() if options.compiled is None else options.compiled
+        return (
+            type(self), self.weights, self.horizon, self.step,
+            repr(dataclasses.astuple(options)), resolved,
+            str(compiled.cache_dir()), compiled.compiler(), compiled.flags(),
+        )  # fmt: skip
 
     @abc.abstractmethod
     def _parameters(self, obs: Mapping[str, Observation]) -> tuple[np.ndarray, np.ndarray]:

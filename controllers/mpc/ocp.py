@@ -233,6 +233,12 @@ class MultipleShootingOCP:
         return solvers.is_rti(self.solver)
 
     @property
+    def copies_own_solver(self) -> bool:
+        """Whether a deep copy gets a solver memory of its own (the HPIPM and compiled RTI
+        paths); casadi's plug-ins keep theirs inside the Function a copy shares."""
+        return isinstance(getattr(self, "rti", None), (rti.HpipmRTI, rti.CompiledRTI))
+
+    @property
     def compiled(self) -> bool:
         """Whether the RTI phases run as generated C."""
         return bool(getattr(self, "rti", None) and self.rti.compiled)

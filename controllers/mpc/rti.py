@@ -85,6 +85,8 @@ class RTIFunctions:
         self.levenberg = float(levenberg)
         self.qp = qp
         self.strict_qp = strict_qp or qp
+        #: compiled libraries of these functions found so far (:func:`compiled.library`)
+        self.libraries: dict = {}
         measured_vars = ca.vertcat(w[:nz], p)
 
         def split(v: ca.SX) -> tuple[np.ndarray, np.ndarray]:
@@ -263,7 +265,9 @@ class CompiledRTI(InterpretedRTI):
         super().__init__(functions)
         self.name = name
         loaded, self.compiled_now = compiled.load(
-            [functions.prepare, functions.feedback_function(), functions.qp], name
+            [functions.prepare, functions.feedback_function(), functions.qp],
+            name,
+            functions.libraries,
         )
         self._prepare, self._data, self._qp = loaded
         nw, ng = functions.nw, functions.ng
@@ -315,7 +319,9 @@ class HpipmRTI(InterpretedRTI):
         if want_compiled:
             try:
                 loaded, self.compiled_now = compiled.load(
-                    [functions.prepare, functions.feedback_function()], "mpc_hpipm_data"
+                    [functions.prepare, functions.feedback_function()],
+                    "mpc_hpipm_data",
+                    functions.libraries,
                 )
             except compiled.CompileError as error:
                 compiled.notice(f"compiled MPC unavailable ({error}); using the interpreted path")
