@@ -117,6 +117,10 @@ def _built_ocp(controller: RecedingHorizonMPC, options: SolverOptions) -> Multip
     start, for one -- inside the Function that copies would share, so one episode would
     leak into the next)."""
     key = controller.problem_key(options)
+    try:
+        hash(key)
+    except TypeError:  # an unhashable part (a user's weights holding arrays): build anew
+        key = None
     template = _BUILT.get(key) if key is not None else None
     if template is not None:
         return copy.deepcopy(template)
