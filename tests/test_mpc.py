@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -434,3 +436,9 @@ def test_controllers_of_one_problem_share_its_build_not_its_state(monkeypatch):
     built = run_episode(Team([fresh]), TARGETS["p2"], "disabled_arm", duration=1.0)
     for agent in ("base", "arm"):
         np.testing.assert_array_equal(copied.trace.commands[agent], built.trace.commands[agent])
+
+
+def test_an_unhashable_problem_key_builds_anew():
+    weights = dataclasses.replace(Weights(), arm_effort=np.array(0.5))  # arrays do not hash
+    controller = CentralizedMPC(horizon=3, weights=weights)
+    assert controller.ocp.nw > 0
