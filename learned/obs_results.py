@@ -39,12 +39,14 @@ def _summaries(out: Path, task: str, settings: Sequence[Any]) -> dict[Any, list[
 
 def aggregate(out: str | Path, task_name: str, settings: Sequence[Any]) -> dict[str, Any]:
     """Curves (IQM and 95 % interval over seeds at each evaluation point), the final table
-    and their files under ``OUT/<task>/``; returns the table rows."""
+    and their files under ``OUT/<task>/``; returns the table ``rows`` and the runs'
+    ``summaries`` it was computed from."""
     from decentral.statistics import curve_band
 
     out, task = Path(out), get_task(task_name)
     folder = out / task.name
     summaries = _summaries(out, task.name, settings)
+    runs = [r for s in settings for r in summaries[s]]
     if task.name == "reach":
         rows = _reach_table(summaries)
         write_rows(folder / "final.csv", rows, list(rows[0]) if rows else ["setting"])
@@ -84,10 +86,10 @@ def aggregate(out: str | Path, task_name: str, settings: Sequence[Any]) -> dict[
     if curve_rows:
         plot_curves(curve_rows, folder / "curves.png", task)
     if task.name == "reach":
-        return {"rows": rows}
+        return {"rows": rows, "summaries": runs}
     write_rows(folder / "final.csv", table, ("setting", "seeds", "final_iqm", "low", "high",
                                                 "mean", "std"))  # fmt: skip
-    return {"rows": table}
+    return {"rows": table, "summaries": runs}
 
 
 def _reach_curve(summary: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:

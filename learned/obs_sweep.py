@@ -247,10 +247,6 @@ def training_commits(summaries: Sequence[dict[str, Any]]) -> dict[str, int]:
     return counts
 
 
-def _summary(job: Job) -> dict[str, Any]:
-    return json.loads((job.folder / "summary.json").read_text())
-
-
 def _run_job_safely(job: Job, report: Any = None) -> dict[str, Any]:
     """:func:`run_job`, with an exception returned as ``{"failed": one line}`` (what crosses
     a process boundary is then always plain data)."""
@@ -652,7 +648,7 @@ def run_sweep(
         packages=_task_packages(), task=spec.name, settings=list(chosen), seeds=list(seed_list),
         steps=budget.steps, evals=budget.evals, eval_episodes=budget.eval_episodes,
         trainer=spec.trainer, quick=quick, backend=backend,
-        training_commits=training_commits([_summary(j) for j in jobs if j.done]),
+        training_commits=training_commits(table["summaries"]),  # the runs aggregated
     )  # fmt: skip
     (folder / "provenance.json").write_text(json.dumps(meta, indent=1, default=str))
     answer["failed"] = {k: v["failed"] for k, v in results.items() if "failed" in v}
