@@ -249,13 +249,11 @@ def _sweep_with_progress(
     """Check everything (before any folder or episode), then run with a progress bar;
     ``(plan, rows)``."""
     from decentral.api import plan_sweep
-    from decentral.backends import get_backend
     from decentral.storage import prepare_output_dir
     from decentral.sweep import backend_options, run_sweep
 
     plan = plan_sweep(scenario, controllers, conditions, duration, reps, dynamics)
-    get_backend(backend)  # an unknown backend fails here too
-    backend_options(backend, address, ray_pip)  # and --address without --backend ray
+    backend_options(backend, address, ray_pip)  # an unknown backend; --address without ray
     if out is not None:
         prepare_output_dir(out)
 

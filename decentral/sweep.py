@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from decentral.backends import get_backend
+from decentral.backends import check_backend, get_backend
 from decentral.errors import ConfigError
 from decentral.results import (
     finished_keys,
@@ -88,9 +88,9 @@ def run_sweep(
 
 
 def backend_options(backend: str, address: str | None, ray_pip: bool = True) -> dict[str, Any]:
-    """The keyword options ``backend`` takes beyond ``workers``; an ``address`` for any
-    backend but ``ray`` is a :class:`ConfigError`."""
-    if backend != "ray":
+    """The keyword options ``backend`` takes beyond ``workers``; an unknown backend, or an
+    ``address`` for any backend but ``ray``, is a :class:`ConfigError`."""
+    if check_backend(backend) != "ray":
         if address is not None:
             raise ConfigError(
                 f"an address ({address!r}) is for the ray backend; add --backend ray "

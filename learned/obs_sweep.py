@@ -468,9 +468,10 @@ def run_jobs(
     the nodes get decentral, and with ``ray_pip`` its pinned requirements, through Ray's
     runtime_env, and each job's folder comes back from the node that ran it); one failing
     job is recorded in its folder (``FAILED``) and never stops the others."""
+    from decentral.backends import check_backend
+
     todo = [j for j in jobs if not j.done]
-    if backend not in ("local", "ray"):
-        raise ConfigError(f"unknown backend {backend!r}; accepted: local, ray")
+    check_backend(backend)
     results: dict[str, dict[str, Any]] = {}
     if not todo:
         return results
@@ -624,9 +625,7 @@ def run_sweep(
         )
     if workers < 0:
         raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
-    if backend not in ("local", "ray"):
-        raise ConfigError(f"unknown backend {backend!r}; accepted: local, ray")
-    backend_options(backend, address, ray_pip)  # an address needs the ray backend
+    backend_options(backend, address, ray_pip)  # a known backend; an address needs ray
     budget = Budget(
         chosen, seed_list, steps or default.steps, evals or default.evals,
         eval_episodes or default.eval_episodes,

@@ -88,11 +88,9 @@ def train_seeds(
     seed, in seed order."""
     if algo not in ALGOS:
         raise ConfigError(f"unknown algorithm {algo!r}; accepted: {', '.join(ALGOS)}")
-    if backend not in ("local", "ray"):
-        raise ConfigError(f"unknown backend {backend!r}; accepted: local, ray")
     from decentral.sweep import backend_options
 
-    backend_options(backend, address, ray_pip)  # an address needs the ray backend
+    backend_options(backend, address, ray_pip)  # a known backend; an address needs ray
     workers = min(workers or os.cpu_count() or 1, len(seeds))
     out = str(Path(out).resolve())
     with _ProgressView(algo, seeds, options.get("total_steps"), progress) as view:

@@ -26,11 +26,16 @@ Backend = Callable[[Sequence[EpisodeSpec], Finish, int], None]
 BACKENDS: dict[str, str] = {"local": "decentral.backends.local", "ray": "decentral.backends.ray"}
 
 
-def get_backend(name: str) -> Backend:
-    """The ``run_specs`` function of the backend called ``name``."""
+def check_backend(name: str) -> str:
+    """``name``, if a backend has it; else :class:`ConfigError` naming those accepted."""
     if name not in BACKENDS:
         raise ConfigError(f"unknown backend {name!r}; accepted: {', '.join(BACKENDS)}")
-    return importlib.import_module(BACKENDS[name]).run_specs
+    return name
 
 
-__all__ = ["BACKENDS", "Backend", "Finish", "get_backend"]
+def get_backend(name: str) -> Backend:
+    """The ``run_specs`` function of the backend called ``name``."""
+    return importlib.import_module(BACKENDS[check_backend(name)]).run_specs
+
+
+__all__ = ["BACKENDS", "Backend", "Finish", "check_backend", "get_backend"]
