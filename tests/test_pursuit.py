@@ -14,7 +14,7 @@ from decentral.learned.tasks import pursuit as P
 
 pytest.importorskip("pettingzoo.sisl")
 torch.set_num_threads(1)
-# pettingzoo 1.27 warns on its own `pettingzoo.sisl.pursuit_v5` import path
+# pettingzoo 1.27 warns on its own `pettingzoo.sisl.pursuit_v5` import path (1.28 no longer does)
 pytestmark = pytest.mark.filterwarnings(
     "ignore:The old environment creation API:DeprecationWarning"
 )

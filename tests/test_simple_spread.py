@@ -9,9 +9,9 @@ import torch
 from decentral.errors import ConfigError
 from decentral.learned.tasks import MultiAgentTask
 from decentral.learned.tasks import simple_spread as ss
+from decentral.learned.tasks.upstream import SPREAD_MODULES, make_parallel_env
 
 pytest.importorskip("mpe2")
-from mpe2 import simple_spread_v3
 from mpe2.simple_spread.simple_spread import Scenario
 
 torch.set_num_threads(1)
@@ -155,7 +155,7 @@ def test_twin_matches_the_package_step_for_step(local_ratio):
 def test_the_wrapper_is_the_packages_own_partial_observation_without_comms():
     """mpe2's ``num_agent_neighbors=k`` observation is ours plus 2k zero comm slots."""
     n, k = 10, 4
-    env = simple_spread_v3.parallel_env(N=n, max_cycles=5, num_agent_neighbors=k)
+    env = make_parallel_env(SPREAD_MODULES, N=n, max_cycles=5, num_agent_neighbors=k)
     obs, _ = env.reset(seed=7)
     rng = np.random.default_rng(0)
     while env.agents:

@@ -4,7 +4,8 @@ N pursuers (controlled) chase M evaders (moving at random) on an ``x_size`` by `
 with one rectangular obstacle in the middle (the package's ``rectangle_map``). Two
 implementations of the same task:
 
-* the **package** -- ``pettingzoo.sisl.pursuit_v5.parallel_env`` itself
+* the **package** -- PettingZoo's SISL ``pursuit`` ``parallel_env`` itself (``_v6``, or ``_v5``
+  before PettingZoo 1.28: :mod:`~decentral.learned.tasks.upstream`)
   (:func:`make_package_env`, :func:`evaluate_package`);
 * the **twin** -- :class:`VecPursuit`, E environments stepped at once in numpy: the package's
   own ``Pursuit`` class (``pursuit_base``) draws every reset, and the package's generator of
@@ -86,6 +87,7 @@ import torch
 
 from decentral.errors import ConfigError
 from decentral.learned.tasks import TaskStep, check_actions, package_returns
+from decentral.learned.tasks.upstream import PURSUIT_MODULES, make_parallel_env
 
 __all__ = [
     "CHANNELS",
@@ -120,7 +122,7 @@ def _is_real(value: Any) -> bool:
 
 @dataclass(frozen=True)
 class PursuitConfig:
-    """One pursuit setting: the package's ``pursuit_v5`` arguments (its defaults, except
+    """One pursuit setting: the package's ``pursuit`` arguments (its defaults, except
     ``obs_range``, the swept k). Rendering and custom controllers are left out."""
 
     #: k, the side of each pursuer's square observation window (any k >= 1; even k: see the
@@ -166,7 +168,7 @@ class PursuitConfig:
             value = getattr(self, name)
             if not _is_int(value) or value < 1:
                 raise ConfigError(
-                    f"{name}={value!r} is not a positive whole number (pursuit_v5 cannot take it); "
+                    f"{name}={value!r} is not a positive whole number (pursuit cannot take it); "
                     "accepted: 1, 2, ..."
                 )
         for name in ("surround", "freeze_evaders", "shared_reward"):
@@ -282,15 +284,14 @@ def episode_seed(seed: int, env_index: int, episode: int, evaluation: bool = Fal
 
 
 def package_kwargs(config: PursuitConfig) -> dict[str, Any]:
-    """``config`` as keyword arguments of ``pursuit_v5`` (and of ``pursuit_base.Pursuit``)."""
+    """``config`` as keyword arguments of ``pursuit_v6`` / ``_v5`` (and of
+    ``pursuit_base.Pursuit``)."""
     return asdict(config)
 
 
 def make_package_env(config: PursuitConfig, render_mode: str | None = None) -> Any:
-    """The real ``pettingzoo.sisl.pursuit_v5.parallel_env`` for ``config``."""
-    from pettingzoo.sisl import pursuit_v5
-
-    return pursuit_v5.parallel_env(**package_kwargs(config), render_mode=render_mode)
+    """The real PettingZoo SISL ``pursuit`` ``parallel_env`` for ``config``."""
+    return make_parallel_env(PURSUIT_MODULES, **package_kwargs(config), render_mode=render_mode)
 
 
 def evaluate_package(

@@ -4,7 +4,8 @@ N agents (radius 0.15, mass 1, colliding with each other) and N landmarks (not c
 fixed) in the plane; the agents should cover the landmarks without bumping into each other.
 Two implementations of the same task:
 
-* the **package** -- ``mpe2.simple_spread_v3.parallel_env`` itself, observed through
+* the **package** -- mpe2's ``simple_spread`` ``parallel_env`` itself (``_v4``, or ``_v3``
+  before mpe2 1.2: :mod:`~decentral.learned.tasks.upstream`), observed through
   :func:`observe_k_nearest` (the wrapper :func:`evaluate_package` evaluates on);
 * the **twin** -- :class:`BatchedSpread`, E environments stepped at once in torch (float64),
   the package's reset distribution, dynamics and rewards written out again for training;
@@ -56,6 +57,7 @@ import torch
 
 from decentral.errors import ConfigError
 from decentral.learned.tasks import TaskStep, package_returns
+from decentral.learned.tasks.upstream import SPREAD_MODULES, make_parallel_env
 
 if TYPE_CHECKING:
     from mpe2._mpe_utils.core import World
@@ -176,10 +178,9 @@ def state_layout(config: SpreadConfig) -> list[tuple[str, int]]:
 
 
 def make_package_env(config: SpreadConfig, render_mode: str | None = None) -> Any:
-    """The real ``mpe2.simple_spread_v3.parallel_env`` for ``config`` (discrete actions)."""
-    from mpe2 import simple_spread_v3
-
-    return simple_spread_v3.parallel_env(
+    """The real mpe2 ``simple_spread`` ``parallel_env`` for ``config`` (discrete actions)."""
+    return make_parallel_env(
+        SPREAD_MODULES,
         N=config.num_agents,
         local_ratio=config.local_ratio,
         max_cycles=config.max_cycles,
