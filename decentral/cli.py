@@ -646,6 +646,72 @@ def bench_protocol(
     _say(console, protocol_summary(figures))
 
 
+@bench_app.command("regenerate")
+def bench_regenerate(
+    only: Annotated[
+        list[str] | None, typer.Option(help="shipped results to make (default: every table)")
+    ] = None,
+    workers: Annotated[int, typer.Option(help="worker processes (0 = all cores)")] = 0,
+    results: Annotated[Path, typer.Option(help="where the sweeps run (resumable)")] = Path(
+        "results/regenerate"
+    ),
+    check: Annotated[
+        bool, typer.Option(help="only check them against today's code (a seeded sample)")
+    ] = False,
+    sample: Annotated[int, typer.Option(help="with --check: episodes re-run per table")] = 1,
+) -> None:
+    """Make the shipped tables under docs/data again from today's code, or --check them.
+
+    Each table's sweeps run (or resume) under --results, then the table, its episodes and
+    its provenance (commit, inputs' fingerprint, wall time) are written; a source checkout
+    only. Shipped results of plug-ins (checkpoints, study runs) are checked, and name the
+    command that makes them again."""
+    from decentral import shipped
+    from decentral.errors import UnknownNameError
+
+    known = shipped.names()
+    chosen = _names(only) or known
+    for name in chosen:
+        if name not in known:
+            raise UnknownNameError("shipped result", name, known)
+    if workers < 0:
+        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    if not shipped.DATA_DIR.is_dir():
+        raise ConfigError(
+            f"{shipped.DATA_DIR} does not exist: the shipped results live in a source "
+            "checkout (git clone, then pip install -e .)"
+        )
+    plugins = shipped.plugin_results()
+    failed = False
+    for name in chosen:
+        if check or name in plugins:
+            item = shipped.TABLES.get(name) or plugins[name]
+            problems = (
+                shipped.check_table(item, sample)
+                if name in shipped.TABLES
+                else item.check(sample, 0)
+            )
+            state = "ok" if not problems else f"STALE ({'; '.join(problems)})"
+            if problems and item.stale:
+                state += f"; known: {item.stale}"
+            _say(console, f"{name}: {state}; regenerate: {item.regenerate}")
+            failed |= bool(problems)
+            continue
+        table = shipped.TABLES[name]
+        _say(err, f"{name}: {len(table.sweeps)} sweeps into {results / name}")
+
+        def run(sweep: shipped.Sweep, out: Path) -> None:
+            _sweep_with_progress(
+                sweep.scenario, list(sweep.controllers), None, out, workers or 2,
+                reps=sweep.repetitions, dynamics=sweep.dynamics,
+            )  # fmt: skip
+
+        seconds = shipped.regenerate_table(table, results / name, run)
+        _say(console, f"{name}: wrote {table.path('.csv')} in {seconds:.0f} s")
+    if failed:
+        raise typer.Exit(1)
+
+
 def _docs_script() -> Path:
     """``scripts/build_docs.sh`` of the source checkout this package was imported from."""
     return Path(__file__).resolve().parents[1] / "scripts" / "build_docs.sh"

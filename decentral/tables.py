@@ -23,7 +23,13 @@ def summarise(*results: str | Path) -> pd.DataFrame:
     ok episodes), the spread of the per-run mean gaps, reached-optimum and success rates,
     and for fault-aware controllers the episodes with an alarm and the median isolation
     time."""
-    df = pd.concat([load_results(r) for r in results], ignore_index=True)
+    return summarise_frame(pd.concat([load_results(r) for r in results], ignore_index=True))
+
+
+def summarise_frame(episodes: pd.DataFrame) -> pd.DataFrame:
+    """:func:`summarise` of episodes already loaded (one row each, as :func:`load_results`
+    gives them; the columns the summary reads are enough)."""
+    df = episodes.copy()
     df["run"] = df["controller"]
     df["controller"] = df["controller"].str.split("@").str[0]
     ok = df[df["status"] == "ok"]

@@ -1,0 +1,131 @@
+"""The shipped checkpoints as shipped results (``decentral.shipped`` entry point).
+
+A seed's JSON records the MuJoCo evaluation of every snapshot it evaluated, the kept one
+among them (``saved_step``). The check loads a seeded sample of shipped seeds and runs that
+evaluation again with today's code: the final distance on each evaluation target must be
+the recorded one.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+from decentral.shipped import TOLERANCE, Shipped
+
+#: (family folder, methods) per shipped set; the family None is the main one
+FAMILIES: dict[str, tuple[str | None, tuple[str, ...]]] = {
+    "checkpoints": (None, ("sarl", "marl-global", "marl-partial")),
+    "checkpoints-paper-reward": ("paper-reward", ("sarl", "marl-global", "marl-partial")),
+}
+#: why a set is known not to match today's code
+STALE = {
+    "checkpoints-paper-reward": (
+        "trained before the physical limits (joint accelerations, wheel budget, actuator "
+        "lag) entered the simulator; retraining is the learned-baselines issue's work"
+    ),
+}
+
+
+def _controller_name(algo: str, family: str | None) -> str:
+    return algo if family is None else f"{algo}-{family}"
+
+
+def check_seed(algo: str, seed: int, family: str | None = None) -> list[str]:
+    """What differs between a shipped seed's recorded evaluation of its kept snapshot and
+    the same evaluation today (empty: none)."""
+    from decentral.learned import policy
+    from decentral.learned.checkpoint import shipped_path
+    from decentral.learned.evaluate import eval_targets, evaluate
+
+    record = json.loads(shipped_path(algo, seed, family, ".json").read_text())
+    name = f"{_controller_name(algo, family)}@{seed}"
+    kept = [e for e in record["evaluations"] if e["step"] == record["saved_step"]]
+    if not kept:
+        return [f"{name}: no evaluation of its kept snapshot (step {record['saved_step']})"]
+    eval_seed = 1  # train()'s default, which every shipped seed used (not in its JSON)
+    targets = eval_targets(len(kept[0]["final_distance"]) - 3, seed=eval_seed)
+    factory = getattr(policy, _controller_name(algo, family).replace("-", "_"))
+    now = evaluate(factory(run=str(seed)), kept[0]["condition"], targets)
+    problems = []
+    for target, then in kept[0]["final_distance"].items():
+        today = now["final_distance"][target]
+        if not abs(today - then) <= TOLERANCE:
+            problems.append(f"{name} {target} final distance {today:.6g}, recorded {then:.6g}")
+    return problems
+
+
+def _checker(family: str | None, algos: tuple[str, ...]) -> Any:
+    def check(sample: int, seed: int) -> list[str]:
+        from decentral.learned.checkpoint import shipped_seeds
+
+        every = [(a, s) for a in algos for s in shipped_seeds(a, family)]
+        rng = np.random.default_rng(seed)
+        chosen = rng.choice(len(every), size=min(sample, len(every)), replace=False)
+        return [p for i in chosen for p in check_seed(*every[int(i)], family)]
+
+    return check
+
+
+def shipped_results() -> list[Shipped]:
+    """The shipped checkpoint sets, each checked on a sample of its seeds."""
+    return [
+        Shipped(
+            name=name,
+            description=f"the shipped seeds of {', '.join(algos)}"
+            + (f" ({family})" if family else ""),
+            regenerate=(
+                "decentral train ALGO --seeds 1-3 --out runs/seeds/"
+                + ("paper --reward paper" if family else "tuned")
+                + ", then python scripts/ship_seeds.py (about 15 min per seed on 2 cores)"
+            ),
+            check=_checker(family, algos),
+            stale=STALE.get(name, ""),
+        )
+        for name, (family, algos) in FAMILIES.items()
+    ]
+
+
+def _study_checker(task: str) -> Any:
+    def check(sample: int, seed: int) -> list[str]:
+        # the runs ship their curves and summaries, not their policies: what can be checked
+        # without training again is that the tables are what the runs give
+        import shutil
+        import tempfile
+        from pathlib import Path
+
+        from decentral.learned.obs_results import aggregate
+        from decentral.shipped import DATA_DIR
+
+        shipped = DATA_DIR / "observability" / task
+        # the sweep's own order of settings (the table's row order)
+        settings = json.loads((shipped / "provenance.json").read_text())["config"]["settings"]
+        with tempfile.TemporaryDirectory() as tmp:
+            folder = Path(tmp) / task
+            shutil.copytree(shipped / "runs", folder)
+            aggregate(tmp, task, settings)
+            return [
+                f"observability/{task}/{name} is not what its runs give"
+                for name in ("final.csv", "curves.csv")
+                if (folder / name).read_text() != (shipped / name).read_text()
+            ]
+
+    return check
+
+
+def study_results() -> list[Shipped]:
+    """The observability study's shipped tables (checked against their shipped runs)."""
+    return [
+        Shipped(
+            name=f"observability-{task}",
+            description=f"the observability study on {task}: final table and curves",
+            regenerate=(
+                f"decentral bench observability {task} --out runs/observability, then "
+                "python scripts/ship_observability.py (hours: 5 seeds per setting)"
+            ),
+            check=_study_checker(task),
+        )
+        for task in ("simple-spread", "pursuit", "reach")
+    ]
