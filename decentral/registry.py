@@ -31,9 +31,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import importlib
-import os
-import sys
 from collections.abc import Callable, Iterable, Sequence
 from importlib.metadata import entry_points
 from typing import Any, TypeVar
@@ -41,6 +38,7 @@ from typing import Any, TypeVar
 from decentral.agents import AGENT_NAMES
 from decentral.errors import ConfigError, UnknownNameError
 from decentral.interface import Team, controller_label
+from decentral.loader import load_attribute
 
 GROUP = "decentral.controllers"
 
@@ -152,36 +150,9 @@ def variant_of(spec: str) -> str | None:
     return parent if isinstance(parent, str) else None
 
 
-def _import_from_cwd(module_name: str) -> Any:
-    """``importlib.import_module`` with the current directory searched first, as with
-    ``python -m`` (a console script has its own folder on ``sys.path``, not the cwd)."""
-    cwd = os.getcwd()
-    on_path = {os.path.abspath(p or os.curdir) for p in sys.path}
-    if cwd in on_path:
-        return importlib.import_module(module_name)
-    sys.path.insert(0, cwd)
-    try:
-        return importlib.import_module(module_name)
-    finally:
-        with contextlib.suppress(ValueError):
-            sys.path.remove(cwd)
-
-
 def _load_factory(spec: str) -> Callable[..., Any]:
     if ":" in spec:
-        module_name, _, attr = spec.partition(":")
-        try:
-            module = _import_from_cwd(module_name)
-        except ImportError as exc:
-            raise ConfigError(
-                f"cannot import module {module_name!r} for controller {spec!r}: {exc}"
-            ) from None
-        try:
-            return getattr(module, attr)
-        except AttributeError:
-            raise ConfigError(
-                f"module {module_name!r} has no {attr!r} (controller {spec!r})"
-            ) from None
+        return load_attribute(spec, "controller")
     registered = _registered()
     if spec not in registered:
         raise UnknownNameError("controller", spec, [*sorted(registered), "package.module:Class"])

@@ -113,10 +113,10 @@ def _needs(specs: Sequence[EpisodeSpec]) -> tuple[list[str], list[Distribution]]
 def _module_paths(top: str) -> list[Path]:
     """The folder(s) of package ``top``, or its ``.py`` file; ``[]`` if it is neither (an
     extension module: it comes with its distribution through pip)."""
-    from decentral.registry import _import_from_cwd  # the way check_spec imported it
+    from decentral.loader import import_from_cwd  # the way check_spec imported it
 
     try:
-        module = sys.modules.get(top) or _import_from_cwd(top)
+        module = sys.modules.get(top) or import_from_cwd(top)
     except ImportError as exc:
         raise ConfigError(f"cannot ship module {top!r} to the Ray workers: {exc}") from None
     if hasattr(module, "__path__"):
