@@ -11,23 +11,42 @@ optimum (:mod:`decentral.optimum`).
 * ``observe`` -- corrupts the signals controllers see (never the true state);
 * ``external_force`` -- pushes a body.
 
+A condition is named by
+
+* a registered name: the built-in ones, and those registered with :func:`register_condition`;
+* an entry point of the group ``decentral.conditions`` (``NAME = "package.module:OBJ"``,
+  ``OBJ`` a :class:`Condition`; loaded on first use);
+* an import path ``package.module:NAME`` naming a :class:`Condition`; ``./module.py`` is
+  found as controllers' ``module:Class`` are (:mod:`decentral.loader`).
+
 Compose conditions with ``+``::
 
     get_condition("disabled_arm+sensor_noise")
+    get_condition("nominal+mypkg.faults:speed_cap")
+
+A condition's :attr:`~Condition.fingerprint` hashes its faults' types and fields: it is part
+of an episode's key, so a changed condition is run again, never resumed.
 
 To add a fault, subclass :class:`Fault` (a frozen dataclass) and override what it changes.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import warnings
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from importlib.metadata import EntryPoint, entry_points
+from typing import Any
 
 import numpy as np
 
 from decentral.agents import AGENT_NAMES, AGENTS
 from decentral.errors import ConfigError, UnknownNameError
+from decentral.fingerprint import canonical, fingerprint
+from decentral.loader import load_attribute
 from decentral.robot import LIMITS, spec
 from decentral.simulators.base import InitialState
 
@@ -258,26 +277,105 @@ class Condition:
             "; ".join(d for d in (self.description, other.description) if d),
         )
 
+    def definition(self) -> list[dict[str, Any]]:
+        """The faults as JSON data: each one's type and fields, and what it declares (a
+        plain :class:`Fault` subclass may declare ``disabled_agents`` as a class attribute)."""
+        return [
+            {
+                "fault": canonical(f),
+                "disabled_agents": sorted(f.disabled_agents),
+                "locked_arm_joints": sorted(f.locked_arm_joints),
+                "body": f.body,
+            }
+            for f in self.faults
+        ]
+
+    @property
+    def fingerprint(self) -> str:
+        """A digest of :meth:`definition`: the same in every process and on every machine;
+        the name and description are not part of it."""
+        return fingerprint(self.definition())
+
 
 CONDITIONS: dict[str, Condition] = {}
+GROUP = "decentral.conditions"
+#: how the argument of :func:`get_condition` may name a condition beyond the listed names
+IMPORT_PATH = "package.module:NAME"
 
 
-def register_condition(condition: Condition) -> Condition:
+def register_condition(condition: Condition, replace: bool = False) -> Condition:
+    """Register ``condition`` under its name. A built-in name takes only the built-in
+    definition, unless ``replace=True``: a condition of your own gets a name of its own."""
+    if not isinstance(condition, Condition):
+        raise ConfigError(f"register_condition takes a Condition, got {type(condition).__name__}")
+    builtin = _BUILTIN.get(condition.name)
+    if not replace and builtin is not None and builtin.fingerprint != condition.fingerprint:
+        raise ConfigError(
+            f"condition {condition.name!r} is built in ({builtin.description}); register "
+            "yours under a new name, or pass replace=True to replace it"
+        )
     CONDITIONS[condition.name] = condition
     return condition
 
 
+@functools.cache
+def _entry_points() -> dict[str, EntryPoint]:
+    """The ``decentral.conditions`` entry points by name, scanned once per process; one
+    reusing a built-in name is left out with a warning."""
+    found = {}
+    for ep in entry_points(group=GROUP):
+        if ep.name in _BUILTIN:
+            warnings.warn(
+                f"condition entry point {ep.name!r} ({ep.value}) reuses a built-in name and is "
+                "left out; give it a name of its own",
+                stacklevel=2,
+            )
+        else:
+            found[ep.name] = ep
+    return found
+
+
+def available_conditions() -> list[str]:
+    """The condition names accepted on their own: registered ones, then entry points (on
+    top of these, any ``package.module:NAME``)."""
+    return [*CONDITIONS, *(name for name in _entry_points() if name not in CONDITIONS)]
+
+
+def _as_condition(value: Any, name: str, where: str) -> Condition:
+    """``value`` named ``name`` (what the user wrote), or a ConfigError if not a Condition."""
+    if not isinstance(value, Condition):
+        raise ConfigError(
+            f"{where} is not a Condition (got {type(value).__name__}); expected "
+            "decentral.Condition(name, faults)"
+        )
+    return value if value.name == name else dataclasses.replace(value, name=name)
+
+
+def _one_condition(name: str) -> Condition:
+    if name in CONDITIONS:
+        return CONDITIONS[name]
+    if ":" in name:
+        return _as_condition(load_attribute(name, "condition"), name, f"condition {name!r}")
+    ep = _entry_points().get(name)
+    if ep is None:
+        raise UnknownNameError("condition", name, [*available_conditions(), IMPORT_PATH])
+    try:
+        value = ep.load()
+    except Exception as exc:
+        raise ConfigError(
+            f"condition {name!r} ({GROUP} = {ep.value}) failed to load: {exc}"
+        ) from exc
+    return _as_condition(value, name, f"condition {name!r} ({GROUP} = {ep.value})")
+
+
 def get_condition(name: str | Condition) -> Condition:
-    """A registered condition by name; ``a+b`` composes registered conditions."""
+    """A condition by name (see the module docstring); ``a+b`` composes conditions."""
     if isinstance(name, Condition):
         return name
     parts = [p.strip() for p in str(name).split("+")]
-    unknown = [p for p in parts if p not in CONDITIONS]
-    if unknown:
-        raise UnknownNameError("condition", unknown[0], list(CONDITIONS))
-    condition = CONDITIONS[parts[0]]
+    condition = _one_condition(parts[0])
     for part in parts[1:]:
-        condition = condition + CONDITIONS[part]
+        condition = condition + _one_condition(part)
     return condition
 
 
@@ -297,11 +395,12 @@ _builtin: Mapping[str, tuple[tuple[Fault, ...], str]] = {
     "lagging_arm": ((DelayCommands("arm", 0.25),), "arm commands applied 0.25 s late"),
     "latency": ((Latency(1),), "every command arrives one control step (50 ms) late"),
 }
-for _name, (_faults, _text) in _builtin.items():
-    register_condition(Condition(_name, _faults, _text))
+_BUILTIN = {name: Condition(name, faults, text) for name, (faults, text) in _builtin.items()}
+CONDITIONS.update(_BUILTIN)
 
 __all__ = [
     "CONDITIONS",
+    "IMPORT_PATH",
     "CommandFilter",
     "Condition",
     "DelayCommands",
@@ -314,6 +413,7 @@ __all__ = [
     "Push",
     "ScaleCommands",
     "SensorNoise",
+    "available_conditions",
     "get_condition",
     "register_condition",
 ]
