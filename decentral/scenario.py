@@ -6,7 +6,8 @@ by path. Every field is checked; errors name the file and the field::
     name = "paper"                 # required; everything else has a default
     description = "..."
     controllers = ["*"]            # specs; "*" = every registered controller driving both
-    conditions = ["nominal", "disabled_arm", "perturbed_start"]   # "a+b" composes
+    conditions = ["nominal", "disabled_arm", "perturbed_start"]   # "a+b" composes;
+                                   # "package.module:NAME" is a Condition of your own
     targets = ["p1", "p2", "p3"]   # the shipped targets by label (default)
     repetitions = 10
     jitter = 0.5                   # side of the uniform box around each target [m]
@@ -29,8 +30,10 @@ Labels are unique. A target below the floor (z < 0) is accepted with a warning.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
+import sys
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -41,6 +44,7 @@ import tomllib
 
 from decentral.conditions import Condition, get_condition
 from decentral.errors import ConfigError, ScenarioError, UnknownNameError
+from decentral.loader import import_from_cwd
 from decentral.metrics import DEFAULT_SUCCESS_TOL
 from decentral.observability import OBSERVATION_SETS, ObservationSet
 from decentral.targets import TARGETS, floor_warning
@@ -67,6 +71,7 @@ _FIELDS: dict[str, tuple[type | tuple[type, ...], Any]] = {
 _IDENTITY = (
     "controller",
     "condition",
+    "condition_fingerprint",
     "target_label",
     "target",
     "repetition",
@@ -84,8 +89,12 @@ class EpisodeSpec:
     A spec carries what a worker process needs and may not have: the :class:`Condition`
     itself (``condition`` stays its name) and the observation sets registered where the spec
     was made (a spawned worker has only the built-in ones). Both are resolved when the spec
-    is made, from the registries of that process, and neither is part of the episode's
-    identity. ``condition`` may also be given as a :class:`Condition` object.
+    is made, from the registries of that process, and travel with it when it is pickled.
+    ``condition`` may also be given as a :class:`Condition` object.
+
+    The condition's :attr:`~decentral.conditions.Condition.fingerprint`, taken then too, is
+    part of the episode's identity: a condition redefined under the same name gives new
+    keys, so its episodes run again instead of resuming.
     """
 
     controller: str
@@ -106,6 +115,9 @@ class EpisodeSpec:
     observation_sets: tuple[ObservationSet, ...] | None = field(
         default=None, compare=False, repr=False
     )
+    #: the digest of ``condition_def``'s faults (None if it is None); set from it, and
+    #: pickled with the spec, so a worker keeps the key its parent gave it
+    condition_fingerprint: str | None = field(init=False, default=None, repr=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.condition, Condition):
@@ -114,15 +126,27 @@ class EpisodeSpec:
         elif self.condition_def is None or self.condition_def.name != self.condition:
             try:
                 resolved: Condition | None = get_condition(self.condition)
-            except UnknownNameError:
+            except ConfigError:  # unknown, or a module:NAME that does not load
                 resolved = None
             object.__setattr__(self, "condition_def", resolved)
         if self.observation_sets is None:
             object.__setattr__(self, "observation_sets", tuple(OBSERVATION_SETS.values()))
+        definition = self.condition_def
+        object.__setattr__(
+            self, "condition_fingerprint", None if definition is None else definition.fingerprint
+        )
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # the condition's fault classes may live in a module of the current directory
+        # (--condition mymod:NAME), which a spawned worker's sys.path lacks: unpickling
+        # imports those modules as the parent did, then sets the fields (the state)
+        condition = self.condition_def
+        modules = [] if condition is None else [type(f).__module__ for f in condition.faults]
+        return _unpickled_spec, (sorted(set(modules)),), dict(self.__dict__)
 
     def identity(self) -> dict[str, Any]:
         """The identifying fields, in order (the ``"spec"`` of the episode's result file);
-        ``dynamics`` only when it is not the default, so kinematic keys stay as they were."""
+        ``dynamics`` only when it is not the default."""
         fields = {name: getattr(self, name) for name in _IDENTITY}
         if self.dynamics != DEFAULT_DYNAMICS:
             fields["dynamics"] = self.dynamics
@@ -134,6 +158,16 @@ class EpisodeSpec:
         slug = f"{self.controller}__{self.condition}__{self.target_label}__r{self.repetition}"
         slug = "".join(c if c.isalnum() or c in "-_." else "-" for c in slug)
         return f"{slug}__{hashlib.sha1(text.encode()).hexdigest()[:10]}"
+
+
+def _unpickled_spec(modules: list[str]) -> EpisodeSpec:
+    """An empty :class:`EpisodeSpec` for pickle to fill in (its fields as pickled, nothing
+    resolved again), once the modules its condition's faults come from are imported."""
+    for module in modules:
+        if module not in sys.modules:
+            with contextlib.suppress(ImportError):  # then unpickling says what is missing
+                import_from_cwd(module)
+    return object.__new__(EpisodeSpec)
 
 
 @dataclass(frozen=True)
@@ -259,7 +293,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     for name in values["conditions"]:
         try:
             get_condition(name)
-        except UnknownNameError as exc:
+        except ConfigError as exc:  # unknown, or a module:NAME that does not load
             raise ScenarioError(f"{source}: field 'conditions': {exc}") from None
     for name in values["controllers"]:
         if not isinstance(name, str) or not name:

@@ -64,14 +64,15 @@ def test_two_workers_give_the_same_files_as_one(tmp_path):
 
 
 def test_a_spec_keeps_its_key_and_file_spec():
-    # the identity of an episode, as result files written before specs carried objects
+    # the identity of an episode: pinned, so a change to it (every folder reruns) is deliberate
     spec = load_scenario("paper").episodes(["ikpi-centralized"])[0]
-    assert spec.key == "ikpi-centralized__nominal__p1__r0__81bc35f85e"
+    assert spec.key == "ikpi-centralized__nominal__p1__r0__7fdb7e48ce"
     assert list(spec_row(spec)["spec"]) == [
-        "controller", "condition", "target_label", "target", "repetition", "seed", "duration",
-        "control_dt", "success_tol",
+        "controller", "condition", "condition_fingerprint", "target_label", "target",
+        "repetition", "seed", "duration", "control_dt", "success_tol",
     ]  # fmt: skip
     assert spec_row(spec)["spec"]["condition"] == "nominal"
+    assert spec_row(spec)["spec"]["condition_fingerprint"] == "4f53cda18c2baa0c"
     assert spec.condition_def == get_condition("nominal")
     twin = pickle.loads(pickle.dumps(spec))
     assert twin == spec and hash(twin) == hash(spec) and twin.condition_def == spec.condition_def
