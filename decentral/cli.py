@@ -270,7 +270,7 @@ def _sweep_with_progress(
         def progress(row: dict) -> None:
             if "total" in row:
                 bar.update(task, total=row["total"], completed=row["skipped"])
-                if row["skipped"] or row["retried"]:
+                if row["skipped"] or row["retried"] or row["superseded"]:
                     _say(bar.console, _resume_message(out, row, retry_failed))
                 return
             mark = "ok" if row.get("status") == "ok" else "FAILED"
@@ -299,6 +299,9 @@ def _resume_message(out, counts: dict, retry_failed: bool) -> str:
         text += f"{counts['failed']} failed one(s) kept (--retry-failed runs them again)"
     else:
         text += "none failed"
+    if counts["superseded"]:
+        moved = counts["superseded"]
+        text += f"; {moved} of an earlier condition definition moved to {out}/superseded/"
     return text + f"; {todo} to run"
 
 

@@ -6,9 +6,13 @@
     out/episodes/<key>.json      one finished episode: bit-reproducible from its seed
     out/timing/<key>.json        its wall-clock figures, kept apart (they vary run to run)
     out/episodes.csv|.parquet    optional: one row per episode (``decentral report --csv``)
+    out/superseded/episodes|timing/<key>.json   episodes run again under a changed condition
 
 Every file is written atomically, so a finished episode is complete or absent; a sweep
-resumes by skipping the keys already in ``episodes/``.
+resumes by skipping the keys already in ``episodes/``. A key holds the fingerprint of the
+episode's condition: when a condition is redefined, its episodes get new keys, and the
+files of the old definition move to ``superseded/`` (:func:`supersede`), so the folder
+counts each episode once.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from decentral.scenario import EpisodeSpec
 from decentral.storage import prepare_output_dir, read_json, write_json_atomic
 
 EPISODES, TIMING, PROVENANCE = "episodes", "timing", "provenance.json"
+SUPERSEDED = "superseded"
 
 
 def open_results(out: str | Path) -> Path:
@@ -66,6 +71,40 @@ def load_finished(
     if retry_failed:
         rows = {key: row for key, row in rows.items() if row.get("status") == "ok"}
     return rows, [s for s in specs if s.key not in rows]
+
+
+def _slot(identity: dict[str, Any]) -> str:
+    """An episode's identity but its condition's fingerprint, as JSON text (a file's
+    ``"spec"`` and a spec's :meth:`~EpisodeSpec.identity` give the same text)."""
+    rest = {k: v for k, v in identity.items() if k != "condition_fingerprint"}
+    return json.dumps(rest, sort_keys=True)
+
+
+def supersede(out: str | Path, specs: Sequence[EpisodeSpec]) -> int:
+    """Move the episodes in ``out`` that ``specs`` replace to ``superseded/``: the same
+    episode under another definition of its condition (or from before keys held one).
+    Returns how many; the others are left alone."""
+    folder = Path(out)
+    on_disk = finished_keys(folder)
+    # only files whose key starts as a spec's to run (controller__condition__...) are read
+    slots: dict[str, set[str]] = {}
+    for spec in specs:
+        if spec.key not in on_disk:
+            slots.setdefault(spec.key.rpartition("__")[0], set()).add(_slot(spec.identity()))
+    moved = 0
+    for key in sorted(on_disk - {s.key for s in specs}):
+        wanted = slots.get(key.rpartition("__")[0])
+        if not wanted:
+            continue
+        if _slot(read_json(episode_path(folder, key)).get("spec") or {}) not in wanted:
+            continue
+        for part in (TIMING, EPISODES):  # the episode file last, as write_episode
+            source = folder / part / f"{key}.json"
+            if source.is_file():
+                (folder / SUPERSEDED / part).mkdir(parents=True, exist_ok=True)
+                source.replace(folder / SUPERSEDED / part / source.name)
+        moved += 1
+    return moved
 
 
 def write_episode(out: str | Path, row: dict[str, Any]) -> None:
@@ -165,6 +204,7 @@ __all__ = [
     "load_provenance",
     "load_rows",
     "open_results",
+    "supersede",
     "write_episode",
     "write_provenance",
 ]

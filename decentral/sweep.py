@@ -1,7 +1,9 @@
 """Many episodes: skip the finished ones, run the rest on a backend, write each as it ends.
 
 ``out/episodes/<key>.json`` holds one episode (metrics, distance trace, reason if failed),
-see :mod:`decentral.results`. Re-running the same sweep skips every key already on disk; an
+see :mod:`decentral.results`. Re-running the same sweep skips every key already on disk
+(a key holds the condition's fingerprint: a redefined condition runs again, and its old
+episodes move to ``out/superseded/``); an
 interrupted sweep loses only the episodes still running; ``retry_failed`` runs the failed
 ones again. One failing episode is recorded with its reason and traceback and never stops
 the others (:mod:`decentral.jobs`). Where episodes run is
@@ -20,6 +22,7 @@ from decentral.results import (
     finished_keys,
     load_finished,
     open_results,
+    supersede,
     write_episode,
     write_provenance,
 )
@@ -50,16 +53,18 @@ def run_sweep(
     ``retry_failed``: run the failed episodes found in ``out`` again (default: keep them).
 
     ``progress`` is called first with ``{"total", "skipped", "finished", "failed",
-    "retried"}`` (episodes in all; kept from ``out``; of those, OK and failed; failed ones
-    on disk run again), then with each row as it ends.
+    "retried", "superseded"}`` (episodes in all; kept from ``out``; of those, OK and failed;
+    failed ones on disk run again; episodes of a changed condition moved to
+    ``out/superseded/``), then with each row as it ends.
     """
     run_specs = get_backend(backend)
     options = backend_options(backend, address, ray_pip)
     folder = open_results(out) if out is not None else None
     rows: dict[str, dict[str, Any]] = {}
     todo: list[EpisodeSpec] = list(specs)
-    retried = 0
+    retried = superseded = 0
     if folder is not None:
+        superseded = supersede(folder, specs)
         on_disk = finished_keys(folder)
         rows, todo = load_finished(folder, specs, retry_failed=retry_failed)
         retried = sum(1 for s in todo if s.key in on_disk)
@@ -81,6 +86,7 @@ def run_sweep(
                 "finished": len(rows) - failed,
                 "failed": failed,
                 "retried": retried,
+                "superseded": superseded,
             }
         )
     run_specs(todo, finish, workers, **options)

@@ -43,7 +43,7 @@ def test_resume_skips_finished_episodes(tmp_path):
     seen = []
     run_sweep(specs[:2], out=tmp_path)
     rows = run_sweep(specs, out=tmp_path, progress=seen.append)
-    assert seen[0] == {"skipped": 2, "total": 4, "finished": 2, "failed": 0, "retried": 0}
+    assert seen[0] == dict(skipped=2, total=4, finished=2, failed=0, retried=0, superseded=0)
     assert len([s for s in seen if "key" in s]) == 2
     assert len(rows) == 4 and len(load_rows(tmp_path)) == 4
     assert not list(tmp_path.rglob("*.tmp"))
@@ -134,10 +134,10 @@ def test_retry_failed_runs_the_failed_episodes_again_and_keeps_the_ok_ones(tmp_p
     run_sweep(specs, out=tmp_path)
     kept = []
     run_sweep(specs, out=tmp_path, progress=kept.append)
-    assert kept[0] == {"skipped": 8, "total": 8, "finished": 4, "failed": 4, "retried": 0}
+    assert kept[0] == dict(skipped=8, total=8, finished=4, failed=4, retried=0, superseded=0)
     retried = []
     rows = run_sweep(specs, out=tmp_path, progress=retried.append, retry_failed=True)
-    assert retried[0] == {"skipped": 4, "total": 8, "finished": 4, "failed": 0, "retried": 4}
+    assert retried[0] == dict(skipped=4, total=8, finished=4, failed=0, retried=4, superseded=0)
     assert [r["controller"] for r in retried[1:]] == ["plugins:Raises"] * 4
     assert [r["status"] for r in rows] == ["ok"] * 4 + ["failed"] * 4
 
