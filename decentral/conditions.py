@@ -39,6 +39,7 @@ from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -397,8 +398,11 @@ _builtin: Mapping[str, tuple[tuple[Fault, ...], str]] = {
 }
 _BUILTIN = {name: Condition(name, faults, text) for name, (faults, text) in _builtin.items()}
 CONDITIONS.update(_BUILTIN)
+#: the built-in conditions (read-only; :data:`CONDITIONS` holds them and the registered ones)
+BUILTIN_CONDITIONS: Mapping[str, Condition] = MappingProxyType(_BUILTIN)
 
 __all__ = [
+    "BUILTIN_CONDITIONS",
     "CONDITIONS",
     "IMPORT_PATH",
     "CommandFilter",

@@ -1,11 +1,14 @@
-"""Where a result came from: versions, machine, git commit, time, and the controllers' code.
+"""Where a result came from: versions, machine, git commit, time, the controllers' code and
+the conditions' definitions.
 
 ``provenance(**config)`` is what a results folder's ``provenance.json`` (and ``decentral run
 --out``'s ``result.json``) holds. When ``config`` names controllers (``controllers=[...]``
 or ``controller=...``), ``"plugins"`` says, for every registered name or ``module:attr`` in
 them, where its code came from: the entry point, the installed distribution and its version
 (:mod:`importlib.metadata`), the module's file and the git commit of the checkout it lies
-in, when it lies in one.
+in, when it lies in one. When it names conditions (``conditions=[...]`` or
+``condition=...``), ``"conditions"`` holds each one's fingerprint (the one in its episodes'
+keys), its faults as data and, for each part that is not built in, where it is defined.
 """
 
 from __future__ import annotations
@@ -126,6 +129,49 @@ def plugins(specs: list[str] | tuple[str, ...]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _condition_source(part: str) -> dict[str, Any] | None:
+    """Where one condition name (no ``+``) is defined; None for a built-in one."""
+    from decentral.conditions import BUILTIN_CONDITIONS, CONDITIONS, GROUP
+
+    if part in CONDITIONS:
+        builtin = BUILTIN_CONDITIONS.get(part) is CONDITIONS[part]
+        return None if builtin else {"registered": "in Python (register_condition)"}
+    if ":" in part:
+        return {"import_path": part, **_module_source(part.partition(":")[0])}
+    found = [ep for ep in entry_points(group=GROUP) if ep.name == part]
+    if not found:
+        return {"registered": False}
+    info: dict[str, Any] = {"entry_point": found[0].value}
+    dist = getattr(found[0], "dist", None)
+    if dist is not None:
+        info["distribution"], info["version"] = dist.metadata["Name"], dist.version
+    return {**info, **_module_source(found[0].module)}
+
+
+def condition_records(conditions: list[Any] | tuple[Any, ...]) -> dict[str, dict[str, Any]]:
+    """Per condition (a name or a :class:`~decentral.conditions.Condition`): its
+    ``fingerprint``, its ``faults`` as data and the ``sources`` of its parts not built in."""
+    from decentral.conditions import get_condition
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in conditions:
+        name = getattr(item, "name", item)
+        try:
+            condition = get_condition(item)
+            record: dict[str, Any] = {
+                "fingerprint": condition.fingerprint,
+                "faults": condition.definition(),
+            }
+            parts = [p.strip() for p in str(name).split("+")]
+            sources = {p: s for p in parts if (s := _condition_source(p)) is not None}
+            if sources:
+                record["sources"] = sources
+        except Exception as exc:  # provenance never fails a run
+            record = {"error": f"{type(exc).__name__}: {exc}"}
+        out[str(name)] = record
+    return out
+
+
 def provenance(**config) -> dict:
     """Versions, machine and git commit, plus the given configuration (seeds, files...) and
     the source of the controllers it names (``"plugins"``)."""
@@ -137,4 +183,9 @@ def provenance(**config) -> dict:
         named = [*named, config["controller"]]
     if named:
         data["plugins"] = plugins(list(named))
+    conditions = list(config.get("conditions") or [])
+    if isinstance(config.get("condition"), str):
+        conditions.append(config["condition"])
+    if conditions:
+        data["conditions"] = condition_records(conditions)
     return data

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from decentral.errors import ConfigError
-from decentral.provenance import provenance
+from decentral.provenance import condition_records, provenance
 from decentral.scenario import EpisodeSpec
 from decentral.storage import prepare_output_dir, read_json, write_json_atomic
 
@@ -117,14 +117,21 @@ def write_episode(out: str | Path, row: dict[str, Any]) -> None:
     write_json_atomic(episode_path(folder, row["key"]), result)
 
 
-def write_provenance(out: str | Path, config: dict[str, Any] | None = None) -> None:
-    """``provenance.json``: versions, machine, git commit, time and ``config``, and where
-    each controller's code came from (``"plugins"``, kept from earlier runs into the same
-    folder for the controllers this run does not name)."""
+def write_provenance(
+    out: str | Path, config: dict[str, Any] | None = None, specs: Sequence[EpisodeSpec] = ()
+) -> None:
+    """``provenance.json``: versions, machine, git commit, time and ``config``, where each
+    controller's code came from (``"plugins"``) and each condition's definition
+    (``"conditions"``: those ``specs`` run, else those ``config`` names); both kept from
+    earlier runs into the same folder for the names this run does not give."""
     data = provenance(**(config or {}))
-    earlier = load_provenance(out).get("plugins") or {}
-    if earlier:
-        data["plugins"] = {**earlier, **data.get("plugins", {})}
+    defined = {s.condition: s.condition_def for s in specs if s.condition_def is not None}
+    if defined:
+        data["conditions"] = condition_records(list(defined.values()))
+    earlier = load_provenance(out)
+    for part in ("plugins", "conditions"):
+        if earlier.get(part):
+            data[part] = {**earlier[part], **data.get(part, {})}
     write_json_atomic(Path(out) / PROVENANCE, data)
 
 

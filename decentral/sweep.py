@@ -68,7 +68,7 @@ def run_sweep(
         on_disk = finished_keys(folder)
         rows, todo = load_finished(folder, specs, retry_failed=retry_failed)
         retried = sum(1 for s in todo if s.key in on_disk)
-        write_provenance(folder, config)
+        write_provenance(folder, config, specs)
 
     def finish(row: dict[str, Any]) -> None:
         rows[row["key"]] = row
