@@ -77,7 +77,7 @@ def _say(console_: Console, text: str) -> None:
 @app.command("list")
 def list_() -> None:
     """Show registered controllers, conditions, observation sets and scenarios."""
-    from decentral.conditions import CONDITIONS
+    from decentral.conditions import available_conditions, get_condition
     from decentral.observability import OBSERVATION_SETS
     from decentral.registry import available_controllers, declared_runs
     from decentral.scenario import available_scenarios
@@ -89,11 +89,15 @@ def list_() -> None:
     for name, path in sorted(available_controllers().items()):
         table.add_row(name, path, ", ".join(f"@{r}" for r in declared_runs(name)))
     console.print(table)
-    table = Table(title="conditions (compose with '+')")
+    table = Table(title="conditions (entry points 'decentral.conditions'; compose with '+')")
     table.add_column("name")
     table.add_column("what happens")
-    for name, cond in CONDITIONS.items():
-        table.add_row(name, cond.description)
+    for name in available_conditions():
+        try:
+            description = get_condition(name).description
+        except ConfigError as exc:  # a plug-in that fails to load: say so, list the rest
+            description = f"(fails to load: {exc})"
+        table.add_row(name, description)
     console.print(table)
     table = Table(title="observation sets")
     table.add_column("name")
@@ -110,13 +114,20 @@ def _positive(value: float, name: str) -> float:
     return value
 
 
+_CONDITION_HELP = (
+    "condition: a name from `decentral list` (entry points 'decentral.conditions' included) "
+    "or package.module:NAME naming a Condition (./module.py is found too); compose with '+', "
+    "e.g. nominal+mymod:speed_cap"
+)
+
+
 @app.command()
 def run(
     controller: Annotated[
         str, typer.Option("--controller", "-c", help="NAME, module:Class, or base=NAME,arm=NAME")
     ],
     target: Annotated[str, typer.Option("--target", "-t", help="p1|p2|p3 or x,y,z")] = "p1",
-    condition: Annotated[str, typer.Option(help="condition name; compose with '+'")] = "nominal",
+    condition: Annotated[str, typer.Option(help=_CONDITION_HELP)] = "nominal",
     seed: int = 0,
     duration: Annotated[float, typer.Option(help="episode length \\[s]")] = EPISODE_DURATION,
     control_dt: Annotated[float, typer.Option(help="control period \\[s]")] = CONTROL_DT,
@@ -137,6 +148,7 @@ def run(
     dynamics: Annotated[str, typer.Option(help="simulator: kinematic | wheeled")] = "kinematic",
 ) -> None:
     """Run one episode and print its metrics."""
+    from decentral.conditions import get_condition
     from decentral.plots import plot_distance
     from decentral.provenance import provenance
     from decentral.registry import build_team
@@ -148,6 +160,7 @@ def run(
     _positive(duration, "--duration")
     _positive(control_dt, "--control-dt")
     check_dynamics(dynamics, "--dynamics")
+    get_condition(condition)  # a bad name is one line before any folder or controller
     label, xyz = parse_target(target)
     size, camera = _video_size(video_size), _video_camera(video_camera)
     folder = prepare_output_dir(out) if out else None
@@ -418,7 +431,12 @@ def sweep_cmd(
     ] = None,
     conditions: Annotated[
         list[str] | None,
-        typer.Option("--conditions", "--condition", help="conditions (default: the scenario's)"),
+        typer.Option(
+            "--conditions",
+            "--condition",
+            help="conditions, repeated or ','-separated: names or package.module:NAME, "
+            "composed with '+' (default: the scenario's)",
+        ),
     ] = None,
     duration: Annotated[
         float | None, typer.Option(help="episode length \\[s] (default: the scenario's)")
