@@ -43,7 +43,7 @@ def test_resume_skips_finished_episodes(tmp_path):
     seen = []
     run_sweep(specs[:2], out=tmp_path)
     rows = run_sweep(specs, out=tmp_path, progress=seen.append)
-    assert seen[0] == {"skipped": 2, "total": 4, "finished": 2, "failed": 0, "retried": 0}
+    assert seen[0] == dict(skipped=2, total=4, finished=2, failed=0, retried=0, superseded=0)
     assert len([s for s in seen if "key" in s]) == 2
     assert len(rows) == 4 and len(load_rows(tmp_path)) == 4
     assert not list(tmp_path.rglob("*.tmp"))
@@ -64,14 +64,15 @@ def test_two_workers_give_the_same_files_as_one(tmp_path):
 
 
 def test_a_spec_keeps_its_key_and_file_spec():
-    # the identity of an episode, as result files written before specs carried objects
+    # the identity of an episode: pinned, so a change to it (every folder reruns) is deliberate
     spec = load_scenario("paper").episodes(["ikpi-centralized"])[0]
-    assert spec.key == "ikpi-centralized__nominal__p1__r0__81bc35f85e"
+    assert spec.key == "ikpi-centralized__nominal__p1__r0__7fdb7e48ce"
     assert list(spec_row(spec)["spec"]) == [
-        "controller", "condition", "target_label", "target", "repetition", "seed", "duration",
-        "control_dt", "success_tol",
+        "controller", "condition", "condition_fingerprint", "target_label", "target",
+        "repetition", "seed", "duration", "control_dt", "success_tol",
     ]  # fmt: skip
     assert spec_row(spec)["spec"]["condition"] == "nominal"
+    assert spec_row(spec)["spec"]["condition_fingerprint"] == "4f53cda18c2baa0c"
     assert spec.condition_def == get_condition("nominal")
     twin = pickle.loads(pickle.dumps(spec))
     assert twin == spec and hash(twin) == hash(spec) and twin.condition_def == spec.condition_def
@@ -133,10 +134,10 @@ def test_retry_failed_runs_the_failed_episodes_again_and_keeps_the_ok_ones(tmp_p
     run_sweep(specs, out=tmp_path)
     kept = []
     run_sweep(specs, out=tmp_path, progress=kept.append)
-    assert kept[0] == {"skipped": 8, "total": 8, "finished": 4, "failed": 4, "retried": 0}
+    assert kept[0] == dict(skipped=8, total=8, finished=4, failed=4, retried=0, superseded=0)
     retried = []
     rows = run_sweep(specs, out=tmp_path, progress=retried.append, retry_failed=True)
-    assert retried[0] == {"skipped": 4, "total": 8, "finished": 4, "failed": 0, "retried": 4}
+    assert retried[0] == dict(skipped=4, total=8, finished=4, failed=0, retried=4, superseded=0)
     assert [r["controller"] for r in retried[1:]] == ["plugins:Raises"] * 4
     assert [r["status"] for r in rows] == ["ok"] * 4 + ["failed"] * 4
 
