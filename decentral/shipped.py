@@ -21,13 +21,14 @@ points: each a :class:`Shipped` with its own ``check``.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from decentral.fingerprint import fingerprint
 
 #: where the shipped results lie in a source checkout
 DATA_DIR = Path(__file__).resolve().parents[1] / "docs" / "data"
@@ -207,14 +208,9 @@ def inputs(table: SweepTable) -> dict[str, Any]:
             "jitter": scn.jitter,
             "control_dt": scn.control_dt,
             "success_tol": scn.success_tol,
-            "conditions_defined": {c: repr(get_condition(c)) for c in scn.conditions},
+            "conditions_defined": {c: get_condition(c).definition() for c in scn.conditions},
         }
     return {"table": table.name, "sweeps": sweeps}
-
-
-def fingerprint(data: dict[str, Any]) -> str:
-    text = json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def write_table(
@@ -335,6 +331,6 @@ def regenerate_table(
 
 __all__ = [
     "DATA_DIR", "TABLES", "Shipped", "Sweep", "SweepTable", "build_table", "check_table",
-    "episode_frame", "fingerprint", "inputs", "names", "plugin_results",
+    "episode_frame", "inputs", "names", "plugin_results",
     "regenerate_table", "write_table",
 ]  # fmt: skip
