@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from decentral.errors import ConfigError
+from decentral.fingerprint import fingerprint
 
 #: the sweep's conditions for the reach task (the paper's faults)
 REACH_CONDITIONS = ("nominal", "disabled_arm", "perturbed_start")
@@ -360,6 +361,9 @@ def _marl_job(job: Job, report: Any) -> dict[str, Any]:
         "train_time": result.wall_time,
         "env_steps": result.steps,
         "config": {"mappo": _plain(cfg), "task": _plain(config)},
+        "inputs_fingerprint": fingerprint(
+            {"mappo": _plain(cfg), "task": _plain(config), "packages": _task_packages()}
+        ),
     }
 
 

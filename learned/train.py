@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from decentral.errors import ConfigError
+from decentral.fingerprint import fingerprint
 from decentral.learned.batched import ModelConfig, RewardConfig
 from decentral.learned.checkpoint import config_dict, save_checkpoint
 from decentral.learned.ppo import ALGOS, PPOConfig, TrainResult, learn
@@ -149,6 +150,11 @@ def train(
         "eval_every": eval_every,
         "evaluations": evaluations,
         "config": config_dict(cfg),
+        # what decides the numbers besides the code: a changed input is a different run
+        "inputs_fingerprint": fingerprint(
+            {"config": config_dict(cfg), "eval_seed": eval_seed, "eval_every": eval_every,
+             "keep_best": keep_best}
+        ),  # fmt: skip
         "provenance": provenance(algo=algo, seed=seed, total_steps=cfg.total_steps),
         "checkpoint": str(ckpt),
         "curve_csv": str(curve_csv),
