@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import difflib
+
 
 class DecentralError(Exception):
     """Base class of every error decentral raises on purpose."""
@@ -20,13 +22,37 @@ class UnknownNameError(ConfigError, KeyError):
 
     def __init__(self, kind: str, name: str, accepted: list[str] | tuple[str, ...]) -> None:
         self.kind, self.name, self.accepted = kind, name, list(accepted)
-        super().__init__(f"unknown {kind} {name!r}; accepted: {', '.join(self.accepted) or '-'}")
+        close = suggestions(name, self.accepted)
+        hint = f"did you mean {_either(close)}? " if close else ""
+        super().__init__(
+            f"unknown {kind} {name!r}; {hint}accepted: {', '.join(self.accepted) or '-'}"
+        )
 
     def __str__(self) -> str:  # KeyError would quote the message
         return self.args[0]
 
     def __reduce__(self):  # picklable: a worker process can send it back
         return type(self), (self.kind, self.name, self.accepted)
+
+
+def suggestions(name: str, accepted: list[str], most: int = 3) -> list[str]:
+    """The accepted names closest to ``name``, best first: the shortest it begins (``marl``
+    -> ``marl-global``), then the :mod:`difflib` matches as close as the closest one (within
+    0.05 of its similarity ratio). Placeholders (``package.module:Class``, ``x,y,z``) are
+    never suggested; case is ignored."""
+    names = [a for a in accepted if a and not any(c in a for c in ":/, ")]
+    lowered = {a.lower(): a for a in names}
+    key = name.strip().lower()
+    found = sorted((a for a in names if len(key) >= 3 and a.lower().startswith(key)), key=len)
+    close = difflib.get_close_matches(key, list(lowered), n=most)
+    ratio = {m: difflib.SequenceMatcher(None, key, m).ratio() for m in close}
+    found += [lowered[m] for m in close if ratio[m] >= ratio[close[0]] - 0.05]
+    return list(dict.fromkeys(found))[:most]
+
+
+def _either(names: list[str]) -> str:
+    quoted = [repr(n) for n in names]
+    return quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} or {quoted[-1]}"
 
 
 class ScenarioError(ConfigError):

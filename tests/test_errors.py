@@ -19,3 +19,50 @@ def test_unknown_name_error_is_one_line_without_quotes():
     with pytest.raises(KeyError) as info:
         raise UnknownNameError("task", "x", [])
     assert str(info.value) == "unknown task 'x'; accepted: -"
+
+
+@pytest.mark.parametrize(
+    ("name", "accepted", "hint"),
+    [
+        (
+            "ikpi-centralised",
+            ["ikpi-arm", "ikpi-centralized", "mpc-centralized"],
+            "'ikpi-centralized'",
+        ),
+        ("sral", ["sarl", "marl-global", "marl-partial"], "'sarl'"),
+        (
+            "marl",
+            ["sarl", "marl-partial", "marl-global"],
+            "'marl-global', 'marl-partial' or 'sarl'",
+        ),
+        ("Nominal", ["nominal", "disabled_arm"], "'nominal'"),
+    ],
+)
+def test_unknown_name_error_suggests_the_closest_names_first(name, accepted, hint):
+    message = str(UnknownNameError("controller", name, accepted))
+    assert message == (
+        f"unknown controller {name!r}; did you mean {hint}? accepted: {', '.join(accepted)}"
+    )
+
+
+def test_unknown_name_error_suggests_no_placeholder_and_nothing_far():
+    far = UnknownNameError("target", "nope", ["p1", "p2", "x,y,z", "package.module:Class"])
+    assert str(far) == "unknown target 'nope'; accepted: p1, p2, x,y,z, package.module:Class"
+    assert "did you mean" not in str(
+        UnknownNameError("controller", "pkg.mod:Clas", ["pkg.mod:Class"])
+    )
+    back = pickle.loads(pickle.dumps(UnknownNameError("condition", "nominl", ["nominal"])))
+    assert str(back) == "unknown condition 'nominl'; did you mean 'nominal'? accepted: nominal"
+
+
+def test_cli_unknown_controller_is_one_line_with_a_suggestion(monkeypatch, capsys):
+    import sys
+
+    from decentral.cli import main
+
+    monkeypatch.setattr(sys, "argv", ["decentral", "run", "--controller", "ikpi-centralised"])
+    with pytest.raises(SystemExit) as info:
+        main()
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.count("\n") == 1
+    assert "did you mean 'ikpi-centralized'? accepted: ikpi-arm" in err

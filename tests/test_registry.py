@@ -130,7 +130,11 @@ def test_check_spec_accepts_what_build_team_builds(spec):
 @pytest.mark.parametrize(
     ("spec", "message"),
     [
-        ("ikpi-centralised", "unknown controller 'ikpi-centralised'; accepted: ikpi-arm"),
+        (
+            "ikpi-centralised",
+            r"unknown controller 'ikpi-centralised'; did you mean 'ikpi-centralized'\? "
+            "accepted: ikpi-arm",
+        ),
         ("no_such_module:X", "cannot import module 'no_such_module'"),
         ("plugins:Missing", "has no 'Missing'"),
         ("base=ikpi-base", "gives no controller for arm"),
