@@ -14,6 +14,7 @@ returns one :class:`StepResult`; the runner, training envs and videos read only 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import NamedTuple
 
@@ -29,6 +30,9 @@ from decentral.task import CONTROL_DT, EPISODE_DURATION
 DEFAULT_CONTROL_DT = CONTROL_DT
 DEFAULT_DURATION = EPISODE_DURATION
 DEFAULT_SIMULATOR = "kinematic"
+#: a command beyond this many times its velocity limit draws a warning (once per episode and
+#: agent): it is clipped like any other, but it is likely a bug (a unit, a gain)
+FAR_CLIP_FACTOR = 10.0
 
 
 class StepResult(NamedTuple):
@@ -87,6 +91,14 @@ class World:
         self._filters = []
         self._observers = [f for f in faults if f.corrupts_signals]
         self._pushers = [f for f in faults if f.pushes]
+        # per enabled agent, the command magnitude beyond which clipping is worth a warning
+        bounds = {"base": limits.base_velocity, "arm": limits.arm_velocity}
+        self._far_bounds = {
+            agent: (FAR_CLIP_FACTOR * np.asarray(bounds[agent], dtype=float)).tolist()
+            for agent in bounds
+            if agent not in self.condition.disabled_agents
+        }
+        self._unwarned = dict(self._far_bounds)  # the agents not warned this episode
         self.time = 0.0
         self.initial = InitialState(np.zeros(3), spec.ARM_HOME.copy())
 
@@ -112,6 +124,7 @@ class World:
         self.actuators: ActuatorState = at_rest(state.arm_q.copy())
         self._steps = 0
         self.time = 0.0
+        self._unwarned = dict(self._far_bounds)
         true = self.simulator.reset(state, self.target)
         return self._result(true, {agent: _zero_command(agent) for agent in AGENTS})
 
@@ -126,6 +139,8 @@ class World:
 
     def apply(self, commands: Mapping[str, np.ndarray]) -> Actuation:
         """Commands through the faults, the limits and the lag, as the actuators get them."""
+        if self._unwarned:
+            self._warn_far_clipping(commands)
         for command_filter in self._filters:
             commands = command_filter(commands, self.time)
         state = actuate(
@@ -139,6 +154,31 @@ class World:
         )
         self.actuators = state
         return Actuation(state.base, state.arm, state.arm_reference)
+
+    def _warn_far_clipping(self, commands: Mapping[str, np.ndarray]) -> None:
+        """Warn, once per episode and agent, when a requested command exceeds its velocity
+        limit ``FAR_CLIP_FACTOR`` times over; what is applied does not change. (On Python
+        floats: numpy's per-call overhead here would cost a few % of a step.)"""
+        for agent, bounds in list(self._unwarned.items()):
+            command = commands.get(agent)
+            if command is None:
+                continue
+            values = np.asarray(command, dtype=float).tolist()
+            if max(map(abs, values)) <= min(bounds):  # the common case, in one pass
+                continue
+            excess = [abs(v) / b for v, b in zip(values, bounds, strict=True)]
+            worst = max(range(len(excess)), key=excess.__getitem__)
+            if not excess[worst] > 1.0:
+                continue
+            del self._unwarned[agent]
+            warnings.warn(
+                f"the {agent} command {AGENTS[agent].commands[worst]} = {values[worst]:.3g} "
+                f"at t = {self.time:.2f} s is {FAR_CLIP_FACTOR * excess[worst]:.3g}x its limit "
+                f"{bounds[worst] / FAR_CLIP_FACTOR:g}; it is clipped to the limits (said once "
+                "per episode and agent)",
+                UserWarning,
+                stacklevel=3,
+            )
 
     @property
     def arm_reference(self) -> np.ndarray:

@@ -77,3 +77,42 @@ def test_arm_torque_never_exceeds_its_limit(dynamics):
         ratio = result.metrics["arm_torque_peak_ratio"]
         assert 0.0 < ratio <= 1.0 + 1e-12, (name, ratio)
         assert np.all(np.abs(result.trace.arm_torque) <= LIMITS.arm_torque + 1e-9)
+
+
+class Shouts(DriveForward):
+    """Asks 1e9 of every command: a unit or gain bug."""
+
+    def act(self, obs):
+        return {"base": np.full(2, 1e9), "arm": np.full(7, -1e9)}
+
+
+def _bare(result):
+    return {k: v for k, v in result.to_dict().items() if k != "timing"}
+
+
+def test_a_command_far_beyond_its_limit_warns_once_per_episode_and_agent(monkeypatch):
+    world = World("nominal")
+    with pytest.warns(UserWarning, match="clipped to the limits") as caught:
+        warned = run_episode(Team([Shouts()]), [1, 0, 0.5], duration=1.0, world=world)
+        run_episode(Team([Shouts()]), [1, 0, 0.5], duration=1.0, world=world)
+    messages = [str(w.message) for w in caught if "clipped" in str(w.message)]
+    assert len(messages) == 4 and all("\n" not in m for m in messages)  # 2 episodes x 2 agents
+    assert messages[0] == (
+        "the base command v = 1e+09 at t = 0.00 s is 1e+09x its limit 1; it is clipped to "
+        "the limits (said once per episode and agent)"
+    )
+    assert messages[1].startswith("the arm command qdot1 = -1e+09 at t = 0.00 s is 4.6e+08x")
+    # the warning changes no number: the same episode without the check is bit-identical
+    quiet = World("nominal")
+    monkeypatch.setattr(quiet, "_far_bounds", {})
+    plain = run_episode(Team([Shouts()]), [1, 0, 0.5], duration=1.0, world=quiet)
+    assert _bare(plain) == _bare(warned)
+
+
+def test_commands_within_ten_times_the_limit_or_for_a_disabled_agent_do_not_warn(recwarn):
+    class Pushes(DriveForward):
+        def act(self, obs):  # 9x the base's 1 m/s; any arm command is dropped
+            return {"base": np.array([9.0, 0.0]), "arm": np.full(7, 1e9)}
+
+    run_episode(Team([Pushes()]), [1, 0, 0.5], "disabled_arm", duration=0.5)
+    assert not [w for w in recwarn if "clipped" in str(w.message)]

@@ -49,6 +49,7 @@ def test_arm_holds_its_pose_under_gravity_when_not_commanded():
     assert np.abs(signals["arm_q"] - spec.ARM_HOME).max() < 1e-4
 
 
+@pytest.mark.filterwarnings("ignore:the .* command .* is clipped")
 def test_commands_are_clipped_to_the_limits():
     world = World("nominal")
     world.reset([1, 1, 0.5])
