@@ -14,13 +14,13 @@ but a controller that gets there has done all it could. Per episode:
 * ``time_to_converge``: first ``t`` after which ``g`` stays within ``success_tol`` (NaN if
   never);
 * ``diverged``: the state went non-finite, or the final gap exceeds the initial gap by more
-  than ``divergence_margin`` (it moved away from what it could reach);
+  than ``divergence_margin`` (0.1 m; it moved away from what it could reach);
 * ``arm_torque_peak_ratio`` (added by the runner): the largest applied arm joint torque as a
   fraction of its limit (:func:`torque_peak_ratio`).
 
 Per group (:func:`summarize`): the gap's mean ± 95 % CI, median, 90th percentile and maximum,
 the reached-optimum and success rates, the number diverged, and the **degradation**: the mean
-gap under the condition minus the same controller's mean gap in nominal.
+final gap ``g(T)`` under the condition minus the same controller's mean final gap in nominal.
 """
 
 from __future__ import annotations

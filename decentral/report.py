@@ -212,7 +212,8 @@ def _provenance_lines(prov: dict[str, Any], rows: Sequence[dict[str, Any]]) -> l
 _NOTES = (
     "Gap to optimum: final distance minus the best distance the condition leaves reachable "
     "(the primary robustness number); mean ± 95 % Student-t CI, median, 90th percentile and "
-    "maximum over the episodes that ran to the end (status ok). Reached optimum: gap <= 1 cm; "
+    "maximum over the episodes that ran to the end (status ok). Reached optimum: gap <= "
+    f"{100 * OPTIMUM_TOL:g} cm; "
     "success: distance <= 3 cm; diverged: the gap grew by more than 10 cm; time to converge "
     "over those that converged (k/n). Degradation: mean gap under the condition minus the "
     "same controller's mean gap in nominal. Figure: median gap over time with the 10-90 % "
