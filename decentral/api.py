@@ -246,8 +246,9 @@ def sweep(
 
 def load_results(out: str | Path) -> Any:
     """The episodes of a results folder as a :class:`pandas.DataFrame`: one row per episode
-    (key, controller, condition, target, repetition, seed, status, reason), every metric
-    and controller statistic a column."""
+    (key, controller, condition, target_label, target_x/y/z, repetition, seed, duration,
+    control_dt, success_tol, status, reason), every metric and controller statistic a
+    column."""
     path = Path(out)
     if not path.exists():
         raise ConfigError(f"results folder {str(path)!r} does not exist")
