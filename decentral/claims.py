@@ -160,3 +160,39 @@ def check_claims(
         found = [check_claim(c, rows, suffix, reps) for c in claims]
         out[suffix] = [v for v in found if v is not None]
     return out
+
+
+def missing_for_claims(
+    rows: Sequence[dict[str, Any]], claims: Sequence[Claim] = PAPER_CLAIMS
+) -> str:
+    """One sentence naming exactly what ``rows`` lack for ``claims`` to be checked: the
+    methods the claims name (as shipped, no suffix) with no row under a condition they are
+    about, grouped by the conditions they lack (none named: all of them); "" if none lacks."""
+    from decentral.statistics import method_and_run
+
+    have = {(method_and_run(r["controller"])[0], r["condition"]) for r in rows}
+    needed: dict[str, list[str]] = {}
+    for claim in claims:
+        for check in claim.checks:
+            for method in filter(None, (check.method, check.other)):
+                conditions = needed.setdefault(method, [])
+                if claim.condition not in conditions:
+                    conditions.append(claim.condition)
+    groups: dict[tuple[str, ...], list[str]] = {}
+    for method, conditions in sorted(needed.items()):
+        lacking = [c for c in conditions if (method, c) not in have]
+        if lacking:
+            groups.setdefault(() if lacking == conditions else tuple(lacking), []).append(method)
+    parts = [
+        "no " + _listed(methods, "or") + (f" under {_listed(list(conds), 'or')}" if conds else "")
+        for conds, methods in sorted(groups.items())
+    ]
+    if not parts:
+        return ""
+    return (
+        f"The rows have {_listed(parts, 'and')}: the paper's claims that name them are not checked."
+    )
+
+
+def _listed(words: Sequence[str], last: str) -> str:
+    return words[0] if len(words) == 1 else f"{', '.join(words[:-1])} {last} {words[-1]}"

@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from decentral.claims import check_claims
+from decentral.claims import check_claims, missing_for_claims
 from decentral.statistics import Estimate, Scores, iqm, pairwise, profiles, rate, score_matrices
 
 #: gap thresholds of the performance profiles [m]
@@ -151,8 +151,9 @@ def _plot_profiles(gaps: dict[str, dict[str, Scores]], path: Path, reps: int) ->
 
 def _claims(rows: Sequence[dict[str, Any]], reps: int) -> list[str]:
     verdicts = check_claims(rows, reps=reps)
-    if not verdicts:
-        return ["The rows lack sarl, marl-global or marl-partial under the paper's faults."]
+    missing = missing_for_claims(rows)
+    if not any(verdicts.values()):
+        return [missing or "The methods the paper's claims name share no completed task."]
     lines = []
     for suffix, found in verdicts.items():
         label = "methods as shipped" if not suffix else f"methods named *{suffix}*"
@@ -161,7 +162,7 @@ def _claims(rows: Sequence[dict[str, Any]], reps: int) -> list[str]:
             lines.append(f"- {v['claim']} — **{v['verdict']}**")
             lines += [f"  - {e}" for e in v["evidence"]]
         lines.append("")
-    return lines
+    return [*lines, missing, ""] if missing else lines
 
 
 NOTES = (

@@ -10,7 +10,14 @@ import pytest
 from rliable import metrics as rlm
 
 from decentral import statistics as st
-from decentral.claims import CONTRADICTED, OPEN, SUPPORTED, check_claims, claim_suffixes
+from decentral.claims import (
+    CONTRADICTED,
+    OPEN,
+    SUPPORTED,
+    check_claims,
+    claim_suffixes,
+    missing_for_claims,
+)
 from decentral.report_runs import runs_section, to_html
 
 
@@ -177,3 +184,27 @@ def test_report_section_has_iqm_pairs_profiles_and_claims(tmp_path):
     assert section.figure.read_bytes()[:4] == b"\x89PNG"
     page = to_html(section.markdown, tmp_path)
     assert "<table>" in page and "data:image/png;base64," in page
+
+
+def test_the_report_names_exactly_the_methods_the_claims_lack(tmp_path):
+    rows = _claims_rows(PAPER_LIKE, lambda m: m == "marl-global")
+    assert missing_for_claims(rows) == ""
+    partial = [r for r in rows if not r["controller"].startswith("marl-global")]
+    said = "The rows have no marl-global: the paper's claims that name them are not checked."
+    assert missing_for_claims(partial) == said
+    md = "\n".join(runs_section(partial, tmp_path, reps=50).markdown)
+    assert said in md and "marl-partial," not in md and "sarl," not in md
+    only_arm = [r for r in partial if r["condition"] == "disabled_arm" or "sarl" in r["controller"]]
+    assert missing_for_claims(only_arm) == (
+        "The rows have no marl-global and no marl-partial under perturbed_start: the paper's "
+        "claims that name them are not checked."
+    )
+    assert missing_for_claims([r for r in rows if "marl-partial" in r["controller"]]) == (
+        "The rows have no marl-global or sarl: the paper's claims that name them are not checked."
+    )
+    # every method there but one condition: the claims about the other are checked, and
+    # the section says which methods the rest lack
+    arm = [r for r in rows if r["condition"] == "disabled_arm"]
+    md = "\n".join(runs_section(arm, tmp_path, reps=50).markdown)
+    assert "Under the disabled arm, MARL (partial) does best." in md
+    assert "The rows have no marl-global, marl-partial or sarl under perturbed_start" in md
