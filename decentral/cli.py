@@ -647,8 +647,19 @@ def bench_protocol(
 
 
 def _docs_script() -> Path:
-    """``scripts/build_docs.sh`` of the source checkout this package was imported from."""
-    return Path(__file__).resolve().parents[1] / "scripts" / "build_docs.sh"
+    """``scripts/build_docs.sh`` of the source checkout this package was imported from, else
+    (after a plain ``pip install .``) of the checkout holding the current folder; the first
+    of those paths when neither has one."""
+    here = Path(__file__).resolve().parents[1]
+    for root in (here, Path.cwd(), *Path.cwd().parents):
+        script = root / "scripts" / "build_docs.sh"
+        try:
+            project = (root / "pyproject.toml").read_text()
+        except OSError:
+            continue
+        if 'name = "decentral"' in project and script.is_file():
+            return script
+    return here / "scripts" / "build_docs.sh"
 
 
 @app.command()
@@ -660,7 +671,8 @@ def docs(
 ) -> None:
     """Build the documentation, executing every tutorial; print the path of index.html.
 
-    Needs a source checkout and pip install -r docs/requirements.txt; takes minutes."""
+    Run it inside a source checkout (any install of the package will do), after
+    pip install -r docs/requirements.txt; takes minutes."""
     import os
     import subprocess
     import webbrowser
@@ -668,8 +680,8 @@ def docs(
     script = _docs_script()
     if not script.is_file():
         raise ConfigError(
-            f"decentral docs builds from a source checkout, and {script} is missing; clone "
-            "the repository, pip install -e . and pip install -r docs/requirements.txt there"
+            "decentral docs builds from a source checkout: run it inside a clone of the "
+            "repository (pip install -r docs/requirements.txt there first)"
         )
     folder = (out or script.parents[1] / "docs" / "_build" / "html").resolve()
     env = {**os.environ, "PYTHON": sys.executable}

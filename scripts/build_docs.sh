@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Build the documentation, executing every tutorial; any warning or cell error fails.
 #   scripts/build_docs.sh [OUTDIR]      (default: docs/_build/html)
-# Needs: pip install -r docs/requirements.txt && pip install -e .
+# Needs: pip install -r docs/requirements.txt && pip install . (or -e .)
 # PYTHON selects the interpreter (default: $VIRTUAL_ENV's, else ../venv, else python3).
 set -euo pipefail
 

@@ -315,4 +315,21 @@ def test_docs_builds_with_the_script_and_prints_index_html(monkeypatch, capsys, 
     assert (tmp_path / "html" / "py").read_text().strip() == sys.executable
     monkeypatch.setattr(cli, "_docs_script", lambda: tmp_path / "missing.sh")
     code, _, err = _cli(monkeypatch, capsys, "docs")
-    assert code == 2 and "source checkout" in err
+    assert code == 2 and err.count("\n") == 1
+    assert "run it inside a clone of the repository" in err
+
+
+def test_docs_after_a_plain_install_finds_the_checkout_it_runs_in(monkeypatch, tmp_path):
+    from decentral import cli
+
+    # a non-editable install: the package lies in site-packages, away from any checkout
+    monkeypatch.setattr(cli, "__file__", str(tmp_path / "site" / "decentral" / "cli.py"))
+    checkout = tmp_path / "clone"
+    (checkout / "scripts").mkdir(parents=True)
+    (checkout / "docs" / "tutorials").mkdir(parents=True)
+    (checkout / "scripts" / "build_docs.sh").write_text("exit 0\n")
+    (checkout / "pyproject.toml").write_text('[project]\nname = "decentral"\n')
+    monkeypatch.chdir(checkout / "docs" / "tutorials")
+    assert cli._docs_script() == checkout / "scripts" / "build_docs.sh"
+    monkeypatch.chdir(tmp_path)
+    assert not cli._docs_script().is_file()  # outside a checkout: the one-line error above
