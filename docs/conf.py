@@ -26,7 +26,9 @@ project = "decentral"
 author = "decentral maintainers"
 copyright = "2026, decentral maintainers"
 
-extensions = ["myst_nb", "sphinx.ext.mathjax"]
+# MathJax served from _static (sphinx-mathjax-offline), not a CDN: formulas render offline
+# (scripts/build_docs.sh checks that no page loads a script or stylesheet from the network)
+extensions = ["myst_nb", "sphinx.ext.mathjax", "sphinx-mathjax-offline"]
 source_suffix = {".md": "myst-nb"}
 exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints", "README.md"]
 

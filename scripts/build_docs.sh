@@ -19,7 +19,8 @@ if [[ "$PYTHON" == */* ]]; then export PATH="$(cd "$(dirname "$PYTHON")" && pwd)
 # Small numerical kernels: extra BLAS/torch threads only fight on a 2-core machine.
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 
-"$PYTHON" -c "import sphinx, myst_nb, furo, ipykernel, control, torch" || {
+"$PYTHON" -c "import importlib, sphinx, myst_nb, furo, ipykernel, control, torch
+importlib.import_module('sphinx-mathjax-offline')" || {
   echo "build_docs: missing docs dependencies; run: $PYTHON -m pip install -r docs/requirements.txt" >&2
   exit 2
 }
@@ -28,4 +29,6 @@ start=$(date +%s)
 rm -rf "$ROOT/docs/_build/jupyter_execute" "$ROOT/docs/_build/.doctrees"
 "$PYTHON" -m sphinx -W --keep-going -b html -d "$ROOT/docs/_build/.doctrees" \
   "$ROOT/docs" "$OUT"
+# offline, a CDN's script or stylesheet is missing: MathJax and the theme are served locally
+"$PYTHON" "$ROOT/scripts/check_offline_html.py" "$OUT"
 echo "build_docs: built $OUT in $(( $(date +%s) - start )) s"
