@@ -38,8 +38,8 @@ class UnknownNameError(ConfigError, KeyError):
 def suggestions(name: str, accepted: list[str], most: int = 3) -> list[str]:
     """The accepted names closest to ``name``, best first: the shortest it begins (``marl``
     -> ``marl-global``), then the :mod:`difflib` matches as close as the closest one (within
-    0.05 of its similarity ratio). Placeholders (``package.module:Class``, ``x,y,z``) are
-    never suggested; case is ignored."""
+    0.05 of its similarity ratio); none when that is every name. Placeholders
+    (``package.module:Class``, ``x,y,z``) are never suggested; case is ignored."""
     names = [a for a in accepted if a and not any(c in a for c in ":/, ")]
     lowered = {a.lower(): a for a in names}
     key = name.strip().lower()
@@ -47,7 +47,8 @@ def suggestions(name: str, accepted: list[str], most: int = 3) -> list[str]:
     close = difflib.get_close_matches(key, list(lowered), n=most)
     ratio = {m: difflib.SequenceMatcher(None, key, m).ratio() for m in close}
     found += [lowered[m] for m in close if ratio[m] >= ratio[close[0]] - 0.05]
-    return list(dict.fromkeys(found))[:most]
+    found = list(dict.fromkeys(found))[:most]
+    return [] if set(found) == set(names) else found  # all of them: the list says as much
 
 
 def _either(names: list[str]) -> str:

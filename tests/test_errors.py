@@ -32,7 +32,7 @@ def test_unknown_name_error_is_one_line_without_quotes():
         ("sral", ["sarl", "marl-global", "marl-partial"], "'sarl'"),
         (
             "marl",
-            ["sarl", "marl-partial", "marl-global"],
+            ["sarl", "marl-partial", "marl-global", "ikpi-arm"],
             "'marl-global', 'marl-partial' or 'sarl'",
         ),
         ("Nominal", ["nominal", "disabled_arm"], "'nominal'"),
@@ -51,8 +51,13 @@ def test_unknown_name_error_suggests_no_placeholder_and_nothing_far():
     assert "did you mean" not in str(
         UnknownNameError("controller", "pkg.mod:Clas", ["pkg.mod:Class"])
     )
-    back = pickle.loads(pickle.dumps(UnknownNameError("condition", "nominl", ["nominal"])))
-    assert str(back) == "unknown condition 'nominl'; did you mean 'nominal'? accepted: nominal"
+    back = pickle.loads(pickle.dumps(UnknownNameError("condition", "nominl", ["nominal", "push"])))
+    assert str(back) == (
+        "unknown condition 'nominl'; did you mean 'nominal'? accepted: nominal, push"
+    )
+    # suggesting every accepted name adds nothing to the list that follows
+    every = UnknownNameError("shipped seed", "sarl@9", ["sarl@1", "sarl@2", "sarl@3"])
+    assert str(every) == "unknown shipped seed 'sarl@9'; accepted: sarl@1, sarl@2, sarl@3"
 
 
 def test_cli_unknown_controller_is_one_line_with_a_suggestion(monkeypatch, capsys):
