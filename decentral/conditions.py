@@ -9,7 +9,9 @@ optimum (:mod:`decentral.optimum`).
 * ``initial_state`` -- moves the start (seeded);
 * ``filter_commands`` -- alters the commands before the limits (scale, delay, ...);
 * ``observe`` -- corrupts the signals controllers see (never the true state);
-* ``external_force`` -- pushes a body.
+* ``external_force`` -- pushes a body;
+* ``reach`` -- what the fault leaves reachable given unlimited time
+  (:class:`~decentral.reach.ReachEffect`), or None: the optimum is unknown.
 
 A condition is named by
 
@@ -48,6 +50,7 @@ from decentral.agents import AGENT_NAMES, AGENTS
 from decentral.errors import ConfigError, UnknownNameError
 from decentral.fingerprint import canonical, fingerprint
 from decentral.loader import load_attribute
+from decentral.reach import ReachEffect, of_faults
 from decentral.robot import LIMITS, spec
 from decentral.simulators.base import InitialState
 
@@ -86,6 +89,17 @@ class Fault:
         """World-frame force [N] on the :attr:`body` at ``time``, or None."""
         return None
 
+    def reach(self) -> ReachEffect | None:
+        """What this fault leaves reachable given unlimited time (the geometric optimum reads
+        it, with ``disabled_agents`` and ``locked_arm_joints``), or None: not declared, the
+        optimum is unknown. A fault that overrides no hook changes nothing else; one that
+        does must say (``ReachEffect.unchanged()`` if it only slows or disturbs)."""
+        kind = type(self)
+        hooks = ("initial_state", "filter_commands", "command_filter", "observe", "external_force")
+        if any(getattr(kind, h) is not getattr(Fault, h) for h in hooks):
+            return None
+        return ReachEffect.unchanged()
+
     #: the body an external force acts on
     body: str = "panda_hand"
 
@@ -120,6 +134,9 @@ class DisableAgent(Fault):
     def disabled_agents(self) -> frozenset[str]:  # type: ignore[override]
         return frozenset({self.agent})
 
+    def reach(self) -> ReachEffect:
+        return ReachEffect.removing_agent(self.agent)
+
 
 @dataclass(frozen=True)
 class PerturbArmStart(Fault):
@@ -130,6 +147,9 @@ class PerturbArmStart(Fault):
     def initial_state(self, state: InitialState, rng: np.random.Generator) -> InitialState:
         offset = self.magnitude * rng.uniform(-1.0, 1.0, size=state.arm_q.shape)
         return InitialState(state.base_pose, LIMITS.clip_arm_position(state.arm_q + offset))
+
+    def reach(self) -> ReachEffect:
+        return ReachEffect.unchanged()  # the optimum is taken from the moved start
 
 
 @dataclass(frozen=True)
@@ -146,6 +166,9 @@ class LockJoint(Fault):
     def locked_arm_joints(self) -> frozenset[int]:  # type: ignore[override]
         return frozenset({self.joint})
 
+    def reach(self) -> ReachEffect:
+        return ReachEffect.removing(f"arm_{self.joint}")
+
 
 @dataclass(frozen=True)
 class SensorNoise(Fault):
@@ -157,6 +180,9 @@ class SensorNoise(Fault):
     def observe(self, signals: dict[str, np.ndarray], rng: np.random.Generator) -> None:
         for name in self.signals:
             signals[name] = signals[name] + rng.normal(0.0, self.std, signals[name].shape)
+
+    def reach(self) -> ReachEffect:
+        return ReachEffect.unchanged()  # the controllers see worse, the robot reaches as far
 
 
 @dataclass(frozen=True)
@@ -177,6 +203,9 @@ class Push(Fault):
             return np.asarray(self.force, dtype=float)
         return None
 
+    def reach(self) -> ReachEffect:
+        return ReachEffect.unchanged()  # a push ends; the time after it is unlimited
+
 
 def _check_agent(agent: str) -> None:
     if agent not in AGENT_NAMES:
@@ -185,8 +214,9 @@ def _check_agent(agent: str) -> None:
 
 @dataclass(frozen=True)
 class ScaleCommands(Fault):
-    """A weakened actuator: the agent's commands arrive multiplied by ``factor`` (its
-    reachable set is unchanged, so is the geometric optimum; it only gets there slower)."""
+    """A weakened actuator: the agent's commands arrive multiplied by ``factor``. Above 0
+    its reachable set is unchanged, so is the geometric optimum (it only gets there slower);
+    at 0 the agent is as good as disabled."""
 
     agent: str
     factor: float = 0.3
@@ -200,6 +230,11 @@ class ScaleCommands(Fault):
         if self.agent not in commands:
             return commands
         return {**commands, self.agent: self.factor * np.asarray(commands[self.agent])}
+
+    def reach(self) -> ReachEffect:
+        if self.factor == 0.0:
+            return ReachEffect.removing_agent(self.agent)
+        return ReachEffect.unchanged()
 
 
 @dataclass(frozen=True)
@@ -227,6 +262,9 @@ class DelayCommands(Fault):
             return {**commands, self.agent: queue.popleft()}
 
         return delayed
+
+    def reach(self) -> ReachEffect:
+        return ReachEffect.unchanged()
 
 
 @dataclass(frozen=True)
@@ -256,6 +294,24 @@ class Latency(Fault):
 
         return late
 
+    def reach(self) -> ReachEffect:
+        return ReachEffect.unchanged()
+
+
+@dataclass(frozen=True)
+class StuckYaw(Fault):
+    """The base's yaw-rate command is dropped: it drives along its start heading only."""
+
+    def filter_commands(self, commands, time):
+        if "base" not in commands:
+            return commands
+        base = np.array(commands["base"], dtype=float)
+        base[1] = 0.0  # (v, yaw rate)
+        return {**commands, "base": base}
+
+    def reach(self) -> ReachEffect:
+        return ReachEffect.removing("base_yaw")
+
 
 @dataclass(frozen=True)
 class Condition:
@@ -270,6 +326,17 @@ class Condition:
     @property
     def locked_arm_joints(self) -> frozenset[int]:
         return frozenset().union(*(f.locked_arm_joints for f in self.faults))
+
+    @property
+    def reach(self) -> ReachEffect | None:
+        """What the faults together leave reachable, or None if one declares nothing
+        (:meth:`Fault.reach`); dropped agents and locked joints always count."""
+        return of_faults(self.faults)
+
+    @property
+    def undeclared(self) -> tuple[Fault, ...]:
+        """The faults that declare no effect on reach (they make the optimum unknown)."""
+        return tuple(f for f in self.faults if f.reach() is None)
 
     def __add__(self, other: Condition) -> Condition:
         return Condition(
@@ -415,8 +482,10 @@ __all__ = [
     "LockJoint",
     "PerturbArmStart",
     "Push",
+    "ReachEffect",
     "ScaleCommands",
     "SensorNoise",
+    "StuckYaw",
     "available_conditions",
     "get_condition",
     "register_condition",
