@@ -47,3 +47,7 @@ class SimulationError(DecentralError):
 
 class CheckpointError(ConfigError):
     """A policy checkpoint is corrupt or does not match the environment."""
+
+
+class UnknownOptimumWarning(UserWarning):
+    """A condition's faults declare no effect on reach: its geometric optimum is unknown."""
