@@ -149,6 +149,7 @@ def run(
 ) -> None:
     """Run one episode and print its metrics."""
     from decentral.conditions import get_condition
+    from decentral.metrics import OPTIMUM_METRICS, unknown_optimum
     from decentral.plots import plot_distance
     from decentral.provenance import provenance
     from decentral.registry import build_team
@@ -182,8 +183,10 @@ def run(
     table.add_column("metric", no_wrap=True)
     table.add_column("value", justify="right", no_wrap=True)
     table.add_row("status", result.status)
+    unknown = unknown_optimum(result.metrics)
     for key, value in result.metrics.items():
-        table.add_row(key, _fmt(value))
+        shown = "unknown" if unknown and key in ("optimum", *OPTIMUM_METRICS) else _fmt(value)
+        table.add_row(key, shown)
     for key, value in result.controller_stats.items():
         table.add_row(key, _fmt(value, 1))
     table.add_row(
@@ -324,16 +327,25 @@ _SUMMARY_COLUMNS: tuple[tuple[str, Callable[[dict], str], str], ...] = (
     ("fail", lambda e: str(e.get("failed", "-")), "failed episodes"),
     (
         "gap ± CI",
-        lambda e: f"{_num(e.get('gap_to_optimum'))} ± {_num(e.get('gap_to_optimum_ci95'))}",
+        lambda e: _gap(
+            e, f"{_num(e.get('gap_to_optimum'))} ± {_num(e.get('gap_to_optimum_ci95'))}"
+        ),
         "gap to the geometric optimum [m], mean ± 95 % CI",
     ),
-    ("med", lambda e: _num(e.get("gap_median")), "its median"),
-    ("p90", lambda e: _num(e.get("gap_p90")), "its 90th percentile"),
-    ("opt", lambda e: _num(e.get("reached_optimum_rate"), 2), "reached-optimum rate"),
+    ("med", lambda e: _gap(e, _num(e.get("gap_median"))), "its median"),
+    ("p90", lambda e: _gap(e, _num(e.get("gap_p90"))), "its 90th percentile"),
+    ("opt", lambda e: _gap(e, _num(e.get("reached_optimum_rate"), 2)), "reached-optimum rate"),
     ("succ", lambda e: _num(e.get("success_rate"), 2), "success rate"),
     ("div", lambda e: str(e.get("diverged", "-")), "diverged episodes"),
-    ("degr", lambda e: _num(e.get("degradation")), "degradation vs nominal [m]"),
+    ("degr", lambda e: _gap(e, _num(e.get("degradation"))), "degradation vs nominal [m]"),
 )
+
+
+def _gap(entry: dict, cell: str) -> str:
+    """``unknown`` for a figure read from the optimum when no ok episode has one known."""
+    unknown = entry.get("gap_unknown", 0)
+    ok = entry.get("episodes", 0) - entry.get("failed", 0)
+    return "unknown" if unknown and unknown == ok else cell
 
 
 def _num(value, digits: int = 3) -> str:

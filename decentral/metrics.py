@@ -18,9 +18,14 @@ but a controller that gets there has done all it could. Per episode:
 * ``arm_torque_peak_ratio`` (added by the runner): the largest applied arm joint torque as a
   fraction of its limit (:func:`torque_peak_ratio`).
 
+When the optimum is unknown (NaN: a fault of the condition declares no effect on reach) the
+metrics read from it (:data:`OPTIMUM_METRICS`) are NaN too, and ``diverged`` compares
+distances instead of gaps.
+
 Per group (:func:`summarize`): the gap's mean ± 95 % CI, median, 90th percentile and maximum,
 the reached-optimum and success rates, the number diverged, and the **degradation**: the mean
-gap under the condition minus the same controller's mean gap in nominal.
+gap under the condition minus the same controller's mean gap in nominal. Episodes with an
+unknown optimum are counted (``gap_unknown``), never averaged in.
 """
 
 from __future__ import annotations
@@ -35,6 +40,14 @@ from decentral.task import OPTIMUM_TOL, SUCCESS_TOL
 
 DEFAULT_SUCCESS_TOL = SUCCESS_TOL  # m
 DEFAULT_DIVERGENCE_MARGIN = 0.10  # m
+#: the episode metrics read from the optimum: NaN when it is unknown
+OPTIMUM_METRICS = (
+    "gap_to_optimum",
+    "gap_mean",
+    "gap_regret",
+    "reached_optimum",
+    "time_to_converge",
+)
 
 
 def gap_trace(distance: np.ndarray, optimum: float) -> np.ndarray:
@@ -51,6 +64,7 @@ def episode_metrics(
     divergence_margin: float = DEFAULT_DIVERGENCE_MARGIN,
 ) -> dict[str, float | bool]:
     finite = bool(np.all(np.isfinite(distance)))
+    known = not math.isnan(optimum)
     final = float(distance[-1]) if finite else math.inf
     gap = gap_trace(distance, optimum)
     final_gap = float(gap[-1]) if finite else math.inf
@@ -74,10 +88,26 @@ def episode_metrics(
         "gap_mean": gap_mean,
         "gap_regret": final_gap - float(np.min(gap)) if finite else math.inf,
         "success": bool(finite and final <= success_tol),
-        "reached_optimum": bool(finite and final_gap <= OPTIMUM_TOL),
+        "reached_optimum": bool(finite and final_gap <= OPTIMUM_TOL) if known else math.nan,
         "time_to_converge": converge,
-        "diverged": bool((not finite) or final_gap > float(gap[0]) + divergence_margin),
+        "diverged": bool(
+            (not finite)
+            or (
+                final_gap > float(gap[0]) + divergence_margin
+                if known
+                else final > float(distance[0]) + divergence_margin
+            )
+        ),
     }
+
+
+def unknown_optimum(metrics: dict) -> bool:
+    """Whether an episode's optimum is unknown: NaN, or None as results files store it (an
+    optimum is never infinite, so None is never an infinite one)."""
+    if "optimum" not in metrics:
+        return False
+    value = metrics["optimum"]
+    return value is None or math.isnan(float(value))
 
 
 def torque_peak_ratio(torque: np.ndarray | None, limit: np.ndarray) -> float:
@@ -130,13 +160,15 @@ def summarize(rows: Sequence[dict], by: Sequence[str] = ("controller", "conditio
             mean, half = mean_ci(m["metrics"].get(metric) for m in ok)
             entry[metric] = mean
             entry[f"{metric}_ci95"] = half
-        gaps = [m["metrics"]["gap_to_optimum"] for m in ok]
+        known = [m for m in ok if not unknown_optimum(m["metrics"])]
+        entry["gap_unknown"] = len(ok) - len(known)
+        gaps = [m["metrics"]["gap_to_optimum"] for m in known]
         entry["gap_median"] = _quantile(gaps, 0.5)
         entry["gap_p90"] = _quantile(gaps, 0.9)
         entry["gap_max"] = _quantile(gaps, 1.0)
-        for flag in ("success", "reached_optimum", "diverged"):
+        for flag, over in (("success", ok), ("reached_optimum", known), ("diverged", ok)):
             entry[f"{flag}_rate"] = (
-                float(np.mean([m["metrics"][flag] for m in ok])) if ok else math.nan
+                float(np.mean([m["metrics"][flag] for m in over])) if over else math.nan
             )
         entry["diverged"] = sum(bool(m["metrics"]["diverged"]) for m in ok)
         out.append(entry)

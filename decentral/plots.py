@@ -22,7 +22,7 @@ def plot_distance(
     fig, ax = plt.subplots(figsize=(6, 3.5), dpi=120)
     for label, time, distance in series:
         ax.plot(time, distance, label=label)
-    if optimum is not None:
+    if optimum is not None and np.isfinite(optimum):  # NaN: unknown, nothing to draw
         ax.axhline(optimum, ls="--", c="k", lw=0.8, label="geometric optimum")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("distance to target [m]")

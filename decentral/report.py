@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from decentral.errors import ConfigError
-from decentral.metrics import gap_trace, summarize
+from decentral.metrics import gap_trace, summarize, unknown_optimum
 from decentral.registry import split_run
 from decentral.report_runs import runs_section, to_html
 from decentral.results import load_provenance, load_rows
@@ -72,6 +72,15 @@ def _rate(value: Any) -> str:
     return "–" if not math.isfinite(value) else f"{100 * value:.0f} %"
 
 
+def _unknown(e: dict[str, Any], cell: str) -> str:
+    """``cell``, or ``unknown`` when no ok episode of the group has a known optimum (with
+    how many were unknown when only some were)."""
+    unknown, ok = e.get("gap_unknown", 0), e["episodes"] - e["failed"]
+    if unknown and unknown == ok:
+        return "unknown"
+    return f"{cell} ({unknown} unknown)" if unknown else cell
+
+
 def _condition_order(names: Sequence[str]) -> list[str]:
     """``nominal`` first (the reference), the others alphabetically."""
     unique = sorted(set(names))
@@ -92,16 +101,19 @@ def _table(rows: Sequence[dict[str, Any]]) -> list[list[str]]:
             e["condition"],
             e["controller"],
             str(e["episodes"]),
-            _pm(e["gap_to_optimum"], e["gap_to_optimum_ci95"]),
-            _pm(e["gap_median"], math.nan),
-            _pm(e["gap_p90"], math.nan),
-            _pm(e["gap_max"], math.nan),
-            _rate(e["reached_optimum_rate"]),
+            _unknown(e, _pm(e["gap_to_optimum"], e["gap_to_optimum_ci95"])),
+            _unknown(e, _pm(e["gap_median"], math.nan)),
+            _unknown(e, _pm(e["gap_p90"], math.nan)),
+            _unknown(e, _pm(e["gap_max"], math.nan)),
+            _unknown(e, _rate(e["reached_optimum_rate"])),
             _rate(e["success_rate"]),
             str(e["diverged"]),
-            f"{_pm(e['time_to_converge'], e['time_to_converge_ci95'], 2)} "
-            f"({converged[e['controller'], e['condition']]}/{e['episodes'] - e['failed']})",
-            _pm(e["degradation"], math.nan),
+            _unknown(
+                e,
+                f"{_pm(e['time_to_converge'], e['time_to_converge_ci95'], 2)} "
+                f"({converged[e['controller'], e['condition']]}/{e['episodes'] - e['failed']})",
+            ),
+            _unknown(e, _pm(e["degradation"], math.nan)),
             _pm(e["final_distance"], e["final_distance_ci95"]),
             str(e["failed"]),
         ]
@@ -176,6 +188,8 @@ def _plot_grid(rows: Sequence[dict[str, Any]], conditions: list[str], path: Path
                     time, median, color=colours[name], lw=1.4, label=f"{name} (n={len(series)})"
                 )
                 ax.fill_between(time, low, high, color=colours[name], alpha=0.15)
+            if cell and all(unknown_optimum(r.get("metrics") or {}) for r in cell):
+                ax.text(0.5, 0.5, "optimum unknown", ha="center", transform=ax.transAxes)
             ax.axhline(OPTIMUM_TOL, ls=":", c="k", lw=0.8, label="optimum + 1 cm")
             ax.set_yscale("symlog", linthresh=OPTIMUM_TOL)
             ax.set_ylim(bottom=0.0)
@@ -219,6 +233,11 @@ _NOTES = (
     "band across episodes, the runs of a method (NAME@RUN) pooled (symlog scale below 1 cm); "
     "an episode that stopped early counts until it stopped."
 )
+_UNKNOWN_NOTE = (
+    "Unknown: a fault of the condition declares no effect on reach (Fault.reach), so its "
+    "geometric optimum, and every figure read from it, is not known; those episodes are "
+    "counted, never averaged in."
+)
 
 
 def write_report(results: str | Path, out: str | Path | None = None) -> dict[str, Path]:
@@ -235,12 +254,15 @@ def write_report(results: str | Path, out: str | Path | None = None) -> dict[str
     for cond in conditions:
         paths[f"figure_{cond}"] = _plot_grid(rows, [cond], folder / "figures" / f"{cond}.png")
     table, failures, prov_lines = _table(rows), _failures(rows), _provenance_lines(prov, rows)
+    notes = _NOTES
+    if any("unknown" in cell for cells in table for cell in cells[3:]):
+        notes += " " + _UNKNOWN_NOTE
     config = prov.get("config", {})
     dynamics = config.get("dynamics", "kinematic")
     title = f"decentral report: {config.get('scenario', results.name)} ({dynamics} dynamics)"
 
     md = [f"# {title}", "", f"{len(rows)} episodes from `{results}`.", "", "## Summary", ""]
-    md += [summary_table(rows), _NOTES, "", "## Failed episodes", ""]
+    md += [summary_table(rows), notes, "", "## Failed episodes", ""]
     md += [f"- {c} / {k}: {n} × {reason}" for c, k, reason, n in failures] or ["none"]
     md += ["", "## Gap to the geometric optimum", "", "![grid](figures/grid.png)", ""]
     runs = runs_section(rows, folder)
@@ -263,7 +285,7 @@ def write_report(results: str | Path, out: str | Path | None = None) -> dict[str
 table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:3px 8px}}
 td{{text-align:right}}td:nth-child(-n+2){{text-align:left}}img{{max-width:100%}}</style>
 </head><body><h1>{e(title)}</h1><p>{len(rows)} episodes from <code>{e(str(results))}</code>.</p>
-<h2>Summary</h2><table><tr>{head}</tr>{body}</table><p>{e(_NOTES)}</p>
+<h2>Summary</h2><table><tr>{head}</tr>{body}</table><p>{e(notes)}</p>
 <h2>Failed episodes</h2>{f"<ul>{fails}</ul>" if fails else "<p>none</p>"}
 <h2>Gap to the geometric optimum</h2>
 <img alt="gap to optimum grid" src="data:image/png;base64,{image}">

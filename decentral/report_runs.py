@@ -22,6 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from decentral.claims import check_claims
+from decentral.metrics import unknown_optimum
 from decentral.statistics import Estimate, Scores, iqm, pairwise, profiles, rate, score_matrices
 
 #: gap thresholds of the performance profiles [m]
@@ -182,12 +183,23 @@ NOTES = (
 def runs_section(rows: Sequence[dict[str, Any]], folder: Path, reps: int = 1000) -> RunsSection:
     """The markdown of the section and its profile figure (``figures/profiles.png``)."""
     gaps = score_matrices(rows)
+    unknown = sorted({r["condition"] for r in rows if unknown_optimum(r.get("metrics") or {})})
+    left_out = [
+        f"Optimum unknown (no fault declares its effect on reach), left out: {c}." for c in unknown
+    ]
+    left_out += [""] if unknown else []
     if not gaps:
-        return RunsSection(["no complete tasks to compare"], None)
+        return RunsSection([*left_out, "no complete tasks to compare"], None)
     table = _method_table(gaps, lambda s: iqm(s, reps))
     pair_lines, pairs = _pairs_tables(gaps, reps)
     figure = _plot_profiles(gaps, folder / "figures" / "profiles.png", min(reps, 500))
-    md = [_runs_line(gaps), "", "### IQM of the gap to the optimum [m], 95 % interval", ""]
+    md = [
+        *left_out,
+        _runs_line(gaps),
+        "",
+        "### IQM of the gap to the optimum [m], 95 % interval",
+        "",
+    ]
     md += [*table, "", "### Success and divergence", "", *_rates(rows, reps)]
     md += ["### Probability of improvement", ""]
     md += pair_lines or ["fewer than two methods with several runs: no pairwise table", ""]

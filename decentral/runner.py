@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import signal
 import threading
 import time as _time
@@ -167,7 +168,9 @@ def run_episode(
     metrics = episode_metrics(trace.time, trace.distance, optimum, success_tol)
     metrics["arm_torque_peak_ratio"] = torque_peak_ratio(trace.arm_torque, world.limits.arm_torque)
     if status != "ok":
-        metrics["success"] = metrics["reached_optimum"] = False
+        metrics["success"] = False
+        if not math.isnan(optimum):  # an unknown optimum stays unknown
+            metrics["reached_optimum"] = False
     # status keys ending in "_time" are wall-clock seconds: they go with the timing, so the
     # results proper stay bit-reproducible from the seed
     sums = {f"{key}_sum": float(np.nansum(column)) for key, column in trace.status.items()}

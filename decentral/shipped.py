@@ -22,6 +22,7 @@ points: each a :class:`Shipped` with its own ``check``.
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -290,10 +291,15 @@ def check_table(
             problems.append(f"{table.name}: {what} is {again['status']}, recorded {row['status']}")
             continue
         for name in ("gap_to_optimum", "final_distance", "success"):
-            now, then = float(again["metrics"][name]), float(row[name])
-            if not abs(now - then) <= TOLERANCE:
+            now, then = _figure(again["metrics"][name]), float(row[name])
+            if not (abs(now - then) <= TOLERANCE or (math.isnan(now) and math.isnan(then))):
                 problems.append(f"{table.name}: {what} {name} is {now:.6g}, recorded {then:.6g}")
     return problems
+
+
+def _figure(value: Any) -> float:
+    """A figure as a float (an unknown one is NaN, stored as None)."""
+    return math.nan if value is None else float(value)
 
 
 def plugin_results() -> dict[str, Shipped]:

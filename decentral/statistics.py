@@ -6,7 +6,8 @@ run of its own method. Within a condition, a *task* is one episode setting (targ
 and repetition: the same jittered target for every controller), so a method's scores form
 the ``(runs x tasks)`` matrix rliable expects. A failed episode, or a non-finite metric,
 scores ``inf`` (worst; for a 0/1 rate, what the caller says); a task that some run lacks
-is left out for every method.
+is left out for every method, and so is one whose score is unknown (a metric read from the
+optimum when a fault declares no effect on reach).
 
 * :func:`score_matrices` -- those matrices per condition and method;
 * :func:`iqm` -- interquartile mean with stratified-bootstrap 95 % intervals;
@@ -35,6 +36,7 @@ import scipy.stats
 from rliable import library as rly
 from rliable import metrics as rlm
 
+from decentral.metrics import OPTIMUM_METRICS, unknown_optimum
 from decentral.registry import split_run
 
 #: the interval estimates' coverage
@@ -79,6 +81,9 @@ def method_and_run(controller: str) -> tuple[str, str]:
 
 
 def _score(row: dict[str, Any], metric: str, failed: float) -> float:
+    """The row's score; NaN when it is unknown (then the task is left out)."""
+    if metric in OPTIMUM_METRICS and unknown_optimum(row.get("metrics") or {}):
+        return math.nan
     if row.get("status") != "ok" or not row.get("metrics"):
         return failed
     value = row["metrics"].get(metric)
@@ -99,8 +104,11 @@ def score_matrices(
     for row in rows:
         method, run = method_and_run(row["controller"])
         task = tuple(row.get(k) for k in task_keys)
+        score = _score(row, metric, failed)
+        if math.isnan(score):
+            continue
         runs = cells.setdefault(row["condition"], {}).setdefault(method, {})
-        runs.setdefault(run, {})[task] = _score(row, metric, failed)
+        runs.setdefault(run, {})[task] = score
     out: dict[str, dict[str, Scores]] = {}
     for condition, methods in cells.items():
         common = set.intersection(*(set(t) for r in methods.values() for t in r.values()))

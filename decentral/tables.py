@@ -22,7 +22,9 @@ def summarise(*results: str | Path) -> pd.DataFrame:
     failed ones, the gap to the geometric optimum (mean, median, 90th percentile, maximum;
     ok episodes), the spread of the per-run mean gaps, reached-optimum and success rates,
     and for fault-aware controllers the episodes with an alarm and the median isolation
-    time."""
+    time. Episodes whose optimum is unknown (NaN: a fault declares no effect on reach) are
+    left out of the gap figures and the reached-optimum rate and counted in a
+    ``gap_unknown`` column, there only when some are."""
     return summarise_frame(pd.concat([load_results(r) for r in results], ignore_index=True))
 
 
@@ -35,8 +37,10 @@ def summarise_frame(episodes: pd.DataFrame) -> pd.DataFrame:
     ok = df[df["status"] == "ok"]
     rows = []
     for (controller, condition), g in ok.groupby(["controller", "condition"], sort=True):
-        gap = g["gap_to_optimum"].astype(float)
-        per_run = g.groupby("run")["gap_to_optimum"].mean()
+        unknown = g["optimum"].isna() if "optimum" in g else pd.Series(False, index=g.index)
+        known = g[~unknown]
+        gap = known["gap_to_optimum"].astype(float)
+        per_run = known.groupby("run")["gap_to_optimum"].mean()
         cell = df[(df.controller == controller) & (df.condition == condition)]
         row = {
             "controller": controller,
@@ -50,7 +54,7 @@ def summarise_frame(episodes: pd.DataFrame) -> pd.DataFrame:
             "gap_median": gap.median(),
             "gap_p90": gap.quantile(0.9),
             "gap_max": gap.max(),
-            "reached_optimum": g["reached_optimum"].astype(float).mean(),
+            "reached_optimum": known["reached_optimum"].astype(float).mean(),
             "success": g["success"].astype(float).mean(),
         }
         if "fdi_detected_at_sum" in g and g["fdi_alarm_sum"].notna().all():
@@ -58,8 +62,13 @@ def summarise_frame(episodes: pd.DataFrame) -> pd.DataFrame:
             row["fdi_alarm_episodes"] = int(alarmed.sum())
             detected = g.loc[alarmed, "fdi_detected_at_sum"].astype(float)
             row["fdi_detected_at_median"] = detected.median() if len(detected) else float("nan")
+        if unknown.any():
+            row["gap_unknown"] = int(unknown.sum())
         rows.append(row)
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    if "gap_unknown" in table:
+        table["gap_unknown"] = table["gap_unknown"].fillna(0).astype(int)
+    return table
 
 
 def side_by_side(
