@@ -219,6 +219,7 @@ def write_table(
 ) -> Any:
     """Write ``table``'s three files from the sweeps in ``results``; the table frame."""
     from decentral.provenance import provenance
+    from decentral.results import load_provenance
 
     episodes = episode_frame(table, results)
     frame = build_table(table, episodes)
@@ -230,8 +231,14 @@ def write_table(
         **provenance(),
         "table": table.name,
         "command": table.regenerate,
+        # each sweep's episodes ran at the commit its own results folder records
         "sweeps": [
-            {"folder": s.folder, "command": s.command(results), "wall_s": wall_s.get(s.folder)}
+            {
+                "folder": s.folder,
+                "command": s.command(results),
+                "wall_s": wall_s.get(s.folder),
+                "git_commit": load_provenance(results / s.folder).get("git_commit"),
+            }
             for s in table.sweeps
         ],
         "wall_s": round(sum(v for v in wall_s.values() if v is not None), 1),
