@@ -18,7 +18,9 @@ Plug-ins extend the command through three entry-point groups (the core imports n
   returns what to print (``decentral export onnx sarl sarl.onnx`` is
   ``decentral.learned.export:export_onnx``).
 
-A plug-in that fails to load costs one warning line on stderr; the rest works.
+A plug-in that fails to load costs one warning line on stderr; the rest works. Plug-ins
+load when :func:`main` runs, not when this module is imported: a spawned worker process
+imports the ``decentral`` script again, and must not load them all.
 """
 
 from __future__ import annotations
@@ -768,7 +770,14 @@ def load_plugins(root: typer.Typer = app, bench: typer.Typer = bench_app) -> Non
             _warn(ep, exc)
 
 
-load_plugins()
+_plugins_loaded = False
+
+
+def _load_plugins_once() -> None:
+    global _plugins_loaded
+    if not _plugins_loaded:
+        _plugins_loaded = True
+        load_plugins()
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -781,6 +790,7 @@ def main() -> None:
     if debug:
         sys.argv.remove("--debug")
     try:
+        _load_plugins_once()
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warning
             app()

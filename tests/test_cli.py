@@ -316,3 +316,22 @@ def test_docs_builds_with_the_script_and_prints_index_html(monkeypatch, capsys, 
     monkeypatch.setattr(cli, "_docs_script", lambda: tmp_path / "missing.sh")
     code, _, err = _cli(monkeypatch, capsys, "docs")
     assert code == 2 and "source checkout" in err
+
+
+def test_a_spawned_worker_importing_the_script_again_loads_no_plug_in():
+    # what multiprocessing's spawn does first in each worker: run __main__ as __mp_main__
+    from pathlib import Path
+
+    from decentral import cli
+
+    script = Path(sys.executable).with_name("decentral")
+    main = script if script.is_file() else Path(cli.__file__)
+    code = (
+        "import runpy, sys\n"
+        f"runpy.run_path({str(main)!r}, run_name='__mp_main__')\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('decentral.learned', "
+        "'decentral.controllers', 'torch'))))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"
