@@ -216,7 +216,7 @@ def protocol_floor(
     import tempfile
 
     from decentral.api import plan_sweep
-    from decentral.backends.local import run_on_pool, spawn_pool
+    from decentral.backends.local import run_on_pool, spawn_pool, submit_all
     from decentral.results import open_results, write_episode
 
     plan = plan_sweep(scenario or ("quick" if quick else "paper"), controllers, None, None,
@@ -238,7 +238,8 @@ def protocol_floor(
         progress({"phase": "starting workers", "family": "", "done": 0, "total": total_units})
     with spawn_pool(workers) as pool, tempfile.TemporaryDirectory() as tmp:
         out = open_results(tmp)
-        list(pool.map(_warm_worker, [0.5] * workers))
+        for warming in submit_all(pool, _warm_worker, [0.5] * workers):  # start them all
+            warming.result()
         for family, specs in families.items():
             rows: list[dict] = []
 

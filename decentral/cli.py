@@ -21,14 +21,19 @@ Plug-ins extend the command through three entry-point groups (the core imports n
 A plug-in that fails to load costs one warning line on stderr; the rest works. Plug-ins
 load when :func:`main` runs, not when this module is imported: a spawned worker process
 imports the ``decentral`` script again, and must not load them all.
+
+Ctrl-C prints one line (``interrupted: N kept, M to run; rerun the same command to resume``
+during or after a sweep) and exits 130.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
 import re
+import signal
 import sys
 import textwrap
 import warnings
@@ -42,7 +47,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from decentral.errors import ConfigError, DecentralError
+from decentral.errors import ConfigError, DecentralError, interrupted
 from decentral.task import CONTROL_DT, EPISODE_DURATION
 
 app = typer.Typer(
@@ -56,6 +61,8 @@ app.add_typer(bench_app, name="bench")
 console = Console()
 err = Console(stderr=True)
 _DEBUG = False  # set by main() from --debug
+#: episodes kept and left to run by this command's finished sweep, for Ctrl-C's line
+_SWEPT: dict[str, int] = {}
 
 
 def _fmt(value, digits: int = 4) -> str:
@@ -289,6 +296,8 @@ def _sweep_with_progress(
             address=address,
             ray_pip=ray_pip,
         )
+    kept = len(rows) if out is not None else 0  # for Ctrl-C during the report
+    _SWEPT.update(kept=kept, todo=len(rows) - kept)
     return plan, rows
 
 
@@ -784,11 +793,35 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     _say(err, "decentral: warning: " + " ".join(str(message).split()))
 
 
+def _interrupt_line(exc: KeyboardInterrupt) -> str:
+    """What Ctrl-C stopped: the counts of a sweep or training that knows them."""
+    if getattr(exc, "kept", None) is not None:  # see decentral.errors.interrupted
+        return str(exc)
+    if _SWEPT:  # after the sweep, e.g. while its report is written
+        return str(interrupted(_SWEPT["kept"], _SWEPT["todo"]))
+    return "interrupted"
+
+
+def _interrupt_of(exc: BaseException | None) -> KeyboardInterrupt | None:
+    """The Ctrl-C behind ``exc``: typer turns one raised in a command into exit 130."""
+    while exc is not None and not isinstance(exc, KeyboardInterrupt):
+        exc = exc.__cause__ or exc.__context__
+    return exc
+
+
+def _interrupted(exc: KeyboardInterrupt) -> None:
+    with contextlib.suppress(ValueError):  # only the main thread sets handlers
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C while leaving
+    _say(err, f"decentral: {_interrupt_line(exc)}")
+    sys.exit(130)
+
+
 def main() -> None:
     global _DEBUG
     debug = _DEBUG = "--debug" in sys.argv
     if debug:
         sys.argv.remove("--debug")
+    _SWEPT.clear()
     try:
         _load_plugins_once()
         with warnings.catch_warnings():
@@ -799,9 +832,13 @@ def main() -> None:
             raise
         err.print(f"decentral: error: {exc}", markup=False, highlight=False, soft_wrap=True)
         sys.exit(2 if isinstance(exc, ConfigError) else 1)
-    except KeyboardInterrupt:
-        err.print("decentral: interrupted; finished episodes are kept (re-run to resume)")
-        sys.exit(130)
+    except KeyboardInterrupt as exc:  # outside a command
+        _interrupted(exc)
+    except SystemExit as exc:
+        interrupt = _interrupt_of(exc) if exc.code == 130 else None
+        if interrupt is None:
+            raise
+        _interrupted(interrupt)
 
 
 if __name__ == "__main__":

@@ -47,3 +47,16 @@ class SimulationError(DecentralError):
 
 class CheckpointError(ConfigError):
     """A policy checkpoint is corrupt or does not match the environment."""
+
+
+def interrupted(kept: int, todo: int) -> KeyboardInterrupt:
+    """What Ctrl-C during a sweep or a training of many seeds raises: a plain
+    :class:`KeyboardInterrupt` (an unhandled one still ends a script as Ctrl-C does, exit
+    status 130: Python does that for this exact type only) whose message, and attributes
+    ``kept`` and ``todo``, say how many results are on disk and how many are not; the same
+    call again runs only those."""
+    exc = KeyboardInterrupt(
+        f"interrupted: {kept} kept, {todo} to run; rerun the same command to resume"
+    )
+    exc.kept, exc.todo = kept, todo
+    return exc

@@ -2,10 +2,11 @@
 
 ``out/episodes/<key>.json`` holds one episode (metrics, distance trace, reason if failed),
 see :mod:`decentral.results`. Re-running the same sweep skips every key already on disk; an
-interrupted sweep loses only the episodes still running; ``retry_failed`` runs the failed
-ones again. One failing episode is recorded with its reason and traceback and never stops
-the others (:mod:`decentral.jobs`). Where episodes run is
-the backend's business (:mod:`decentral.backends`).
+interrupted sweep (Ctrl-C: :func:`~decentral.errors.interrupted`; or a killed process) loses
+only the episodes still running; ``retry_failed`` runs the failed ones again. One failing
+episode is recorded with its reason and traceback and never stops the others
+(:mod:`decentral.jobs`). Where episodes run is the backend's business
+(:mod:`decentral.backends`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from decentral.backends import check_backend, get_backend
-from decentral.errors import ConfigError
+from decentral.errors import ConfigError, interrupted
+from decentral.interrupts import sigint_held
 from decentral.results import (
     finished_keys,
     load_finished,
@@ -52,26 +54,51 @@ def run_sweep(
     ``progress`` is called first with ``{"total", "skipped", "finished", "failed",
     "retried"}`` (episodes in all; kept from ``out``; of those, OK and failed; failed ones
     on disk run again), then with each row as it ends.
+
+    Ctrl-C raises a KeyboardInterrupt saying how many episodes are kept and how many are
+    left to run (:func:`~decentral.errors.interrupted`), once the workers are stopped; every
+    row that came back is written.
     """
     run_specs = get_backend(backend)
     options = backend_options(backend, address, ray_pip)
     folder = open_results(out) if out is not None else None
     rows: dict[str, dict[str, Any]] = {}
+    try:
+        todo = _resume(folder, specs, rows, config, retry_failed, progress)
+
+        def finish(row: dict[str, Any]) -> None:
+            with sigint_held():  # a row counted as kept is on disk
+                rows[row["key"]] = row
+                if folder is not None:
+                    write_episode(folder, row)
+            if progress:
+                progress(row)
+
+        run_specs(todo, finish, workers, **options)
+    except KeyboardInterrupt:
+        kept = _kept(folder, specs, rows, retry_failed)
+        raise interrupted(kept, len(specs) - kept) from None
+    return [rows[s.key] for s in specs]
+
+
+def _resume(
+    folder: Path | None,
+    specs: Sequence[EpisodeSpec],
+    rows: dict[str, dict[str, Any]],
+    config: dict[str, Any] | None,
+    retry_failed: bool,
+    progress: Progress | None,
+) -> list[EpisodeSpec]:
+    """Put the rows already in ``folder`` into ``rows``, record the provenance, give
+    ``progress`` the first counts; the specs still to run."""
     todo: list[EpisodeSpec] = list(specs)
     retried = 0
     if folder is not None:
         on_disk = finished_keys(folder)
-        rows, todo = load_finished(folder, specs, retry_failed=retry_failed)
+        kept, todo = load_finished(folder, specs, retry_failed=retry_failed)
+        rows.update(kept)
         retried = sum(1 for s in todo if s.key in on_disk)
         write_provenance(folder, config)
-
-    def finish(row: dict[str, Any]) -> None:
-        rows[row["key"]] = row
-        if folder is not None:
-            write_episode(folder, row)
-        if progress:
-            progress(row)
-
     if progress:
         failed = sum(1 for row in rows.values() if row.get("status") != "ok")
         progress(
@@ -83,8 +110,23 @@ def run_sweep(
                 "retried": retried,
             }
         )
-    run_specs(todo, finish, workers, **options)
-    return [rows[s.key] for s in specs]
+    return todo
+
+
+def _kept(
+    folder: Path | None,
+    specs: Sequence[EpisodeSpec],
+    rows: dict[str, dict[str, Any]],
+    retry_failed: bool,
+) -> int:
+    """How many of ``specs`` a rerun would keep: those on disk (less the failed ones with
+    ``retry_failed``); none without a folder."""
+    if folder is None:
+        return 0
+    if retry_failed:
+        return sum(1 for row in rows.values() if row.get("status") == "ok")
+    keys = {s.key for s in specs}
+    return len(finished_keys(folder) & keys)
 
 
 def backend_options(backend: str, address: str | None, ray_pip: bool = True) -> dict[str, Any]:
