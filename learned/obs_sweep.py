@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from decentral.errors import ConfigError
+from decentral.errors import ConfigError, interrupted
 
 #: the sweep's conditions for the reach task (the paper's faults)
 REACH_CONDITIONS = ("nominal", "disabled_arm", "perturbed_start")
@@ -210,7 +210,9 @@ def run_job(job: Job, report: Any = None) -> dict[str, Any]:
         task=job.task, setting=job.setting, seed=job.seed, steps=job.steps,
         wall_time=time.time() - started, provenance=trained_with,
     )  # fmt: skip
-    (job.folder / "summary.json").write_text(json.dumps(summary, indent=1, default=str))
+    partial = job.folder / "summary.json.tmp"
+    partial.write_text(json.dumps(summary, indent=1, default=str))
+    partial.replace(job.folder / "summary.json")  # whole or not there: a job is done by it
     return summary
 
 
@@ -467,7 +469,9 @@ def run_jobs(
     """Run the jobs not yet done (``workers`` at a time, locally or on Ray: on a cluster
     the nodes get decentral, and with ``ray_pip`` its pinned requirements, through Ray's
     runtime_env, and each job's folder comes back from the node that ran it); one failing
-    job is recorded in its folder (``FAILED``) and never stops the others."""
+    job is recorded in its folder (``FAILED``) and never stops the others. Ctrl-C raises a
+    KeyboardInterrupt with the counts of jobs done and left
+    (:func:`~decentral.errors.interrupted`), once the workers are stopped."""
     from decentral.backends import check_backend
 
     todo = [j for j in jobs if not j.done]
@@ -476,10 +480,14 @@ def run_jobs(
     if not todo:
         return results
     with _Progress([_key(j) for j in todo], progress) as view:
-        if backend == "ray":
-            _on_ray(todo, workers, address, view, results, ray_pip)
-        else:
-            _on_pool(todo, workers, view, results)
+        try:
+            if backend == "ray":
+                _on_ray(todo, workers, address, view, results, ray_pip)
+            else:
+                _on_pool(todo, workers, view, results)
+        except KeyboardInterrupt:
+            kept = sum(j.done for j in jobs)
+            raise interrupted(kept, len(jobs) - kept) from None
     return results
 
 
@@ -497,14 +505,13 @@ def _record(job: Job, outcome: dict[str, Any] | BaseException, results: dict) ->
 
 
 def _on_pool(todo: Sequence[Job], workers: int, view: _Progress, results: dict) -> None:
-    import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, wait
 
-    from decentral.backends.local import spawn_pool
+    from decentral.backends.local import spawn_manager, spawn_pool, submit_all
 
-    with multiprocessing.get_context("spawn").Manager() as manager, spawn_pool(workers) as pool:
+    with spawn_manager() as manager, spawn_pool(workers) as pool:
         report = manager.Queue()
-        pending = {pool.submit(_run_job_safely, j, report): j for j in todo}
+        pending = submit_all(pool, _run_job_safely, todo, report)
         while pending:
             done, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             view.drain(report)

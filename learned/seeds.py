@@ -3,8 +3,9 @@ or Ray) with one progress view, ship finished runs into the checkpoint layout, a
 each shipped seed to nominal success.
 
 Training ``seeds`` into ``out`` writes ``out/<algo>/seed<N>/`` (what :func:`train` writes,
-plus ``DONE``: wall time and ``success_at``). Shipping copies such a folder into
-``checkpoints/[<family>/]<algo>/seed<N>.pt|.json|_curve.csv``.
+plus ``DONE``: wall time and ``success_at``); a seed whose folder holds a ``DONE`` run of
+the same configuration is kept, so an interrupted command resumes when run again. Shipping
+copies such a folder into ``checkpoints/[<family>/]<algo>/seed<N>.pt|.json|_curve.csv``.
 """
 
 from __future__ import annotations
@@ -17,11 +18,11 @@ import shutil
 import statistics
 import time
 from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from pathlib import Path
 from typing import Any
 
-from decentral.errors import ConfigError
+from decentral.errors import ConfigError, interrupted
 from decentral.learned.checkpoint import CHECKPOINT_DIR, shipped_dir, shipped_seeds
 from decentral.learned.ppo import ALGOS
 
@@ -49,7 +50,7 @@ def seed_dir(out: str | Path, algo: str, seed: int) -> Path:
     return Path(out) / algo / f"seed{seed}"
 
 
-def _train_one(algo: str, seed: int, out: str, options: dict[str, Any], report: Any) -> dict:
+def _train_one(seed: int, algo: str, out: str, options: dict[str, Any], report: Any) -> dict:
     """One seed in a worker process: train, write ``DONE``; progress to ``report.put``."""
     import torch
 
@@ -64,8 +65,36 @@ def _train_one(algo: str, seed: int, out: str, options: dict[str, Any], report: 
 
     summary = train(algo, folder, seed=seed, progress=False, on_update=on_update, **options)
     done = {"wall": time.time() - started, "success_at": summary["success_at"]}
-    (folder / "DONE").write_text(json.dumps(done))
+    (folder / "DONE.tmp").write_text(json.dumps(done))
+    (folder / "DONE.tmp").replace(folder / "DONE")  # whole, or not there: the run is kept
     return {k: summary[k] for k in ("seed", "steps", "train_time_s", "success_at", "checkpoint")}
+
+
+#: :func:`train` arguments that are not :class:`PPOConfig` fields
+_TRAIN_ARGUMENTS = ("total_steps", "train_under_faults", "eval_every", "stop_on_success",
+                    "keep_best", "eval_seed")  # fmt: skip
+
+
+def _kept_run(algo: str, seed: int, out: str, options: dict[str, Any]) -> dict | None:
+    """What :func:`_train_one` returned for ``seed``, if its folder in ``out`` holds a
+    finished run (``DONE``) trained with the configuration ``options`` give; else None."""
+    from decentral.learned.checkpoint import config_dict
+    from decentral.learned.train import make_config
+
+    folder = seed_dir(out, algo, seed)
+    try:
+        summary = json.loads((folder / f"{algo}.json").read_text())
+    except (OSError, ValueError):
+        return None
+    overrides = {k: v for k, v in options.items() if k not in _TRAIN_ARGUMENTS}
+    config = make_config(algo, options.get("total_steps"), seed,
+                         options.get("train_under_faults", False), **overrides)  # fmt: skip
+    same = summary.get("config") == config_dict(config)
+    if not ((folder / "DONE").is_file() and same
+            and summary.get("eval_every") == options.get("eval_every")):  # fmt: skip
+        return None
+    kept = {k: summary[k] for k in ("seed", "steps", "train_time_s", "success_at")}
+    return {**kept, "checkpoint": str(folder / summary["checkpoint"])}
 
 
 def train_seeds(
@@ -85,41 +114,49 @@ def train_seeds(
     requirements, through Ray's runtime_env; each seed's folder comes back from the node
     that trained it); one rich progress bar per seed. ``options`` go to :func:`train`
     (``total_steps``, ``eval_every``, ``reward``, PPOConfig fields). Returns a summary per
-    seed, in seed order."""
+    seed, in seed order. A seed already trained into ``out`` with the same configuration
+    is kept, not trained again; Ctrl-C raises a KeyboardInterrupt with the counts of seeds
+    kept and left to train (:func:`~decentral.errors.interrupted`), once the workers are
+    stopped."""
     if algo not in ALGOS:
         raise ConfigError(f"unknown algorithm {algo!r}; accepted: {', '.join(ALGOS)}")
     from decentral.sweep import backend_options
 
     backend_options(backend, address, ray_pip)  # a known backend; an address needs ray
-    workers = min(workers or os.cpu_count() or 1, len(seeds))
     out = str(Path(out).resolve())
+    results = {s: run for s in seeds if (run := _kept_run(algo, s, out, options)) is not None}
+    todo = [s for s in seeds if s not in results]
+    workers = min(workers or os.cpu_count() or 1, max(1, len(todo)))
     with _ProgressView(algo, seeds, options.get("total_steps"), progress) as view:
-        if backend == "ray":
-            results = _run_ray(algo, seeds, out, options, workers, address, view, ray_pip)
-        else:
-            results = _run_local(algo, seeds, out, options, workers, view)
+        for seed in results:
+            view.finish(seed)
+        try:
+            if todo and backend == "ray":
+                _run_ray(algo, todo, out, options, workers, address, view, ray_pip, results)
+            elif todo:
+                _run_local(algo, todo, out, options, workers, view, results)
+        except KeyboardInterrupt:
+            kept = sum(_kept_run(algo, s, out, options) is not None for s in seeds)
+            raise interrupted(kept, len(seeds) - kept) from None
     return [results[s] for s in seeds]
 
 
-def _run_local(algo, seeds, out, options, workers, view) -> dict[int, dict]:
-    import multiprocessing
+def _run_local(algo, seeds, out, options, workers, view, results: dict[int, dict]) -> None:
+    from decentral.backends.local import spawn_manager, spawn_pool, submit_all
 
-    context = multiprocessing.get_context("spawn")
-    with context.Manager() as manager, ProcessPoolExecutor(workers, mp_context=context) as pool:
+    with spawn_manager() as manager, spawn_pool(workers) as pool:
         report = manager.Queue()
-        futures = {pool.submit(_train_one, algo, s, out, options, report): s for s in seeds}
-        results: dict[int, dict] = {}
-        pending = set(futures)
+        pending = submit_all(pool, _train_one, seeds, algo, out, options, report)
         while pending:
-            finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
             view.drain(report)
             for future in finished:
-                results[futures[future]] = future.result()
-                view.finish(futures[future])
-        return results
+                seed = pending.pop(future)
+                results[seed] = future.result()
+                view.finish(seed)
 
 
-def _run_ray(algo, seeds, out, options, workers, address, view, pip=True) -> dict[int, dict]:
+def _run_ray(algo, seeds, out, options, workers, address, view, pip, results) -> None:
     """Each seed as a Ray task (on a cluster: decentral reaches the nodes through the
     runtime_env, and each seed's folder comes back from the worker's disk)."""
     from decentral.backends.ray import bring_back, in_scratch, session
@@ -130,7 +167,6 @@ def _run_ray(algo, seeds, out, options, workers, address, view, pip=True) -> dic
         report = Queue()
         task = ray.remote(num_cpus=1, max_retries=0)(in_scratch)
         refs = {task.remote(_train_into, algo, s, options, report): s for s in seeds}
-        results: dict[int, dict] = {}
         while refs:
             done, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
             view.drain(report)
@@ -138,11 +174,10 @@ def _run_ray(algo, seeds, out, options, workers, address, view, pip=True) -> dic
                 seed = refs.pop(ref)
                 results[seed] = bring_back(ray.get(ref), out)
                 view.finish(seed)
-        return results
 
 
 def _train_into(folder: str, algo: str, seed: int, options: dict[str, Any], report: Any) -> dict:
-    return _train_one(algo, seed, folder, options, report)
+    return _train_one(seed, algo, folder, options, report)
 
 
 class _ProgressView:

@@ -147,6 +147,9 @@ def test_train_seeds_on_a_pool_then_ship(tmp_path):
         run = out / "sarl" / f"seed{seed}"
         assert {"sarl.pt", "sarl.json", "sarl_curve.csv", "DONE"} <= {p.name for p in run.iterdir()}
         ship_run(run, "sarl", seed, "test-family", tmp_path / "ship", {"note": "test"})
+    marks = {s: (out / "sarl" / f"seed{s}" / "DONE").stat().st_mtime_ns for s in (1, 2)}
+    assert train_seeds("sarl", [2, 1], out, progress=False, **SMOKE) == done[::-1]  # kept
+    assert marks == {s: (out / "sarl" / f"seed{s}" / "DONE").stat().st_mtime_ns for s in (1, 2)}
     shipped = tmp_path / "ship" / "test-family" / "sarl"
     assert sorted(p.name for p in shipped.iterdir()) == sorted(
         f"seed{s}{x}" for s in (1, 2) for x in (".pt", ".json", "_curve.csv")
