@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from decentral.backends import check_backend, get_backend
+from decentral.backends.main_guard import check_main_guarded
 from decentral.errors import ConfigError, interrupted
 from decentral.interrupts import sigint_held
 from decentral.results import (
@@ -57,10 +58,13 @@ def run_sweep(
 
     Ctrl-C raises a KeyboardInterrupt saying how many episodes are kept and how many are
     left to run (:func:`~decentral.errors.interrupted`), once the workers are stopped; every
-    row that came back is written.
+    row that came back is written. Local workers spawned from a script's unguarded top level
+    are a :class:`ConfigError` (:func:`~decentral.backends.main_guard.check_main_guarded`).
     """
     run_specs = get_backend(backend)
     options = backend_options(backend, address, ray_pip)
+    if backend == "local" and workers > 1:
+        check_main_guarded()  # before any folder or episode
     folder = open_results(out) if out is not None else None
     rows: dict[str, dict[str, Any]] = {}
     try:

@@ -18,6 +18,7 @@ from multiprocessing import resource_tracker
 from pathlib import Path
 from typing import Any
 
+from decentral.backends.main_guard import check_main_guarded
 from decentral.interrupts import sigint_held, sigint_ignored, worker_ignores_sigint
 from decentral.jobs import failed_row, run_spec
 from decentral.scenario import EpisodeSpec
@@ -41,7 +42,9 @@ def _starting_processes() -> Iterator[None]:
 def spawn_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
     """A pool of ``workers`` spawned processes that ignore Ctrl-C. Submit with
     :func:`submit_all`. Leaving the block by an exception (Ctrl-C included) cancels the
-    jobs not started and ends the workers now, not after the running jobs."""
+    jobs not started and ends the workers now, not after the running jobs; a script that
+    would start workers from its unguarded top level is a ConfigError first."""
+    check_main_guarded()
     with _starting_processes():
         pool = ProcessPoolExecutor(
             workers,
