@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -31,7 +32,7 @@ from decentral.registry import (
 from decentral.results import has_episodes, load_frame
 from decentral.runner import EpisodeResult, run_episode
 from decentral.scenario import EpisodeSpec, Scenario, check_dynamics, load_scenario
-from decentral.sweep import Progress, run_sweep
+from decentral.sweep import Progress, SweepRows, run_sweep
 from decentral.targets import floor_warning, parse_target
 from decentral.task import CONTROL_DT, EPISODE_DURATION
 
@@ -220,8 +221,8 @@ def sweep(
     dynamics: str | None = None,
     address: str | None = None,
     ray_pip: bool = True,
-) -> list[dict[str, Any]]:
-    """Run a scenario (by name, path or object); rows as plain dicts (see sweep module).
+) -> SweepRows:
+    """Run a scenario (by name, path or object); its rows as plain dicts, in a list.
 
     Everything is checked first (:func:`plan_sweep`): a misspelled controller or condition
     is a :class:`ConfigError` before any episode runs or any folder is made.
@@ -229,9 +230,25 @@ def sweep(
     ``backend="ray", address="ray://head:10001"`` runs the episodes on a Ray cluster whose
     nodes need only Python and Ray: decentral, the plug-in modules the controllers name and
     (``ray_pip``, default) their pinned requirements go there through Ray's runtime_env;
-    every episode file is written here as its row arrives (see :func:`run_sweep`)."""
+    every episode file is written here as its row arrives (see :func:`run_sweep`).
+
+    Failed episodes do not raise: the list's ``ok`` is False, ``failed`` holds their rows
+    (each with its ``reason``), and a warning gives their count.
+
+    With ``workers > 1`` (the local backend) every worker process imports the script that
+    called this again, so call it under ``if __name__ == "__main__":``; an unguarded call is
+    a :class:`ConfigError` before any episode runs::
+
+        if __name__ == "__main__":
+            rows = dc.sweep("quick", out="results", workers=4)
+            if not rows.ok:
+                print(len(rows.failed), "episodes failed")
+
+    Ctrl-C stops the workers and raises a KeyboardInterrupt whose message (and attributes
+    ``kept``, ``todo``) give the counts: every finished episode is kept in ``out``, and the
+    same call again runs only the others."""
     plan = plan_sweep(scenario, controllers, conditions, duration, repetitions, dynamics)
-    return run_sweep(
+    rows = run_sweep(
         plan.specs,
         out=out,
         workers=workers,
@@ -242,6 +259,14 @@ def sweep(
         address=address,
         ray_pip=ray_pip,
     )
+    if rows.failed:
+        first = rows.failed[0]
+        warnings.warn(
+            f"{len(rows.failed)} of {len(rows)} episodes failed (rows.failed lists them); "
+            f"the first, {first['key']}: {first.get('reason')}",
+            stacklevel=2,
+        )
+    return rows
 
 
 def load_results(out: str | Path) -> Any:

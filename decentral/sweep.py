@@ -31,6 +31,19 @@ from decentral.scenario import EpisodeSpec
 Progress = Callable[[dict[str, Any]], None]
 
 
+class SweepRows(list):
+    """A sweep's rows (plain dicts, in spec order) and whether every episode succeeded:
+    ``failed`` holds the rows of those that did not, ``ok`` is True when none failed."""
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [row for row in self if row.get("status") != "ok"]
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
 def run_sweep(
     specs: Sequence[EpisodeSpec],
     out: str | Path | None = None,
@@ -41,7 +54,7 @@ def run_sweep(
     retry_failed: bool = False,
     address: str | None = None,
     ray_pip: bool = True,
-) -> list[dict[str, Any]]:
+) -> SweepRows:
     """Run ``specs`` (skipping finished ones in ``out``) and return all their rows.
 
     ``backend="local"`` uses a process pool of ``workers``; ``"ray"`` runs the same specs as
@@ -82,7 +95,7 @@ def run_sweep(
     except KeyboardInterrupt:
         kept = _kept(folder, specs, rows, retry_failed)
         raise interrupted(kept, len(specs) - kept) from None
-    return [rows[s.key] for s in specs]
+    return SweepRows(rows[s.key] for s in specs)
 
 
 def _resume(
@@ -148,4 +161,4 @@ def backend_options(backend: str, address: str | None, ray_pip: bool = True) -> 
     return {"address": address.strip() if address else None, "pip": ray_pip}
 
 
-__all__ = ["Progress", "backend_options", "run_sweep"]
+__all__ = ["Progress", "SweepRows", "backend_options", "run_sweep"]

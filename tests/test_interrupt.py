@@ -157,8 +157,7 @@ def test_ctrl_c_twice_mid_sweep_keeps_the_finished_episodes_and_the_rerun_resume
     # the same sweep again (in this process: what the command plans, without its start-up)
     seen: list[dict] = []
     rows = dc.sweep(str(scenario), ["ikpi-decentralized"], out=out, progress=seen.append)
-    assert seen[0]["skipped"] == kept and len(seen) == 1 + todo
-    assert all(r["status"] == "ok" for r in rows)
+    assert seen[0]["skipped"] == kept and len(seen) == 1 + todo and rows.ok
     after = _episodes(out)
     assert len(after) == 24
     assert all(after[name] == data for name, data in finished.items())  # kept, not rerun

@@ -1,5 +1,5 @@
 """``dc.sweep`` in a script: workers from an unguarded top level are refused before any
-episode runs."""
+episode runs, and a sweep whose episodes failed says so and returns a status to check."""
 
 from __future__ import annotations
 
@@ -7,11 +7,13 @@ import subprocess
 import sys
 import time
 import types
+import warnings
 
 import pytest
 
 import decentral as dc
 from decentral.backends.main_guard import check_main_guarded
+from decentral.scenario import parse_scenario
 
 TINY = """
 name = "tiny"
@@ -23,6 +25,7 @@ duration = 0.5
 UNGUARDED = f"""
 import sys
 import decentral as dc
+from decentral.scenario import parse_scenario
 
 rows = dc.sweep(parse_scenario({TINY!r}), ["ikpi-decentralized"], out=sys.argv[1], workers=2)
 print(len(rows), "rows")
@@ -87,3 +90,16 @@ def test_no_script_to_import_again_is_fine(monkeypatch):
     main = types.ModuleType("__main__")  # python -c, an interactive session: no __file__
     monkeypatch.setitem(sys.modules, "__main__", main)
     exec(compile("check()", "<string>", "exec"), {**vars(main), "check": check_main_guarded})
+
+
+def test_a_sweep_with_failed_episodes_warns_and_says_so_in_its_status():
+    scenario = parse_scenario(TINY)
+    with pytest.warns(UserWarning, match=r"^2 of 4 episodes failed \(rows\.failed lists them\)"):
+        rows = dc.sweep(scenario, ["ikpi-decentralized", "plugins:Raises"])
+    assert isinstance(rows, list) and len(rows) == 4 and rows.ok is False
+    assert [r["controller"] for r in rows.failed] == ["plugins:Raises"] * 2
+    assert "boom" in rows.failed[0]["reason"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fine = dc.sweep(scenario, ["ikpi-decentralized"])
+    assert fine.ok is True and fine.failed == [] and fine == list(fine)
