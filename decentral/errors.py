@@ -78,3 +78,16 @@ class CheckpointError(ConfigError):
 
 class UnknownOptimumWarning(UserWarning):
     """A condition's faults declare no effect on reach: its geometric optimum is unknown."""
+
+
+def interrupted(kept: int, todo: int) -> KeyboardInterrupt:
+    """What Ctrl-C during a sweep or a training of many seeds raises: a plain
+    :class:`KeyboardInterrupt` (an unhandled one still ends a script as Ctrl-C does, exit
+    status 130: Python does that for this exact type only) whose message, and attributes
+    ``kept`` and ``todo``, say how many results are on disk and how many are not; the same
+    call again runs only those."""
+    exc = KeyboardInterrupt(
+        f"interrupted: {kept} kept, {todo} to run; rerun the same command to resume"
+    )
+    exc.kept, exc.todo = kept, todo
+    return exc

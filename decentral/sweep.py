@@ -3,11 +3,11 @@
 ``out/episodes/<key>.json`` holds one episode (metrics, distance trace, reason if failed),
 see :mod:`decentral.results`. Re-running the same sweep skips every key already on disk
 (a key holds the condition's fingerprint: a redefined condition runs again, and its old
-episodes move to ``out/superseded/``); an
-interrupted sweep loses only the episodes still running; ``retry_failed`` runs the failed
-ones again. One failing episode is recorded with its reason and traceback and never stops
-the others (:mod:`decentral.jobs`). Where episodes run is
-the backend's business (:mod:`decentral.backends`).
+episodes move to ``out/superseded/``); an interrupted sweep (Ctrl-C:
+:func:`~decentral.errors.interrupted`; or a killed process) loses only the episodes still
+running; ``retry_failed`` runs the failed ones again. One failing episode is recorded with its
+reason and traceback and never stops the others (:mod:`decentral.jobs`). Where episodes run
+is the backend's business (:mod:`decentral.backends`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from decentral.backends import check_backend, get_backend
-from decentral.errors import ConfigError
+from decentral.backends.main_guard import check_main_guarded
+from decentral.errors import ConfigError, interrupted
+from decentral.interrupts import sigint_held
 from decentral.results import (
     finished_keys,
     load_finished,
@@ -31,6 +33,19 @@ from decentral.scenario import EpisodeSpec
 Progress = Callable[[dict[str, Any]], None]
 
 
+class SweepRows(list):
+    """A sweep's rows (plain dicts, in spec order) and whether every episode succeeded:
+    ``failed`` holds the rows of those that did not, ``ok`` is True when none failed."""
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [row for row in self if row.get("status") != "ok"]
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
 def run_sweep(
     specs: Sequence[EpisodeSpec],
     out: str | Path | None = None,
@@ -41,7 +56,7 @@ def run_sweep(
     retry_failed: bool = False,
     address: str | None = None,
     ray_pip: bool = True,
-) -> list[dict[str, Any]]:
+) -> SweepRows:
     """Run ``specs`` (skipping finished ones in ``out``) and return all their rows.
 
     ``backend="local"`` uses a process pool of ``workers``; ``"ray"`` runs the same specs as
@@ -56,27 +71,55 @@ def run_sweep(
     "retried", "superseded"}`` (episodes in all; kept from ``out``; of those, OK and failed;
     failed ones on disk run again; episodes of a changed condition moved to
     ``out/superseded/``), then with each row as it ends.
+
+    Ctrl-C raises a KeyboardInterrupt saying how many episodes are kept and how many are
+    left to run (:func:`~decentral.errors.interrupted`), once the workers are stopped; every
+    row that came back is written. Local workers spawned from a script's unguarded top level
+    are a :class:`ConfigError` (:func:`~decentral.backends.main_guard.check_main_guarded`).
     """
     run_specs = get_backend(backend)
     options = backend_options(backend, address, ray_pip)
+    if backend == "local" and workers > 1:
+        check_main_guarded()  # before any folder or episode
     folder = open_results(out) if out is not None else None
     rows: dict[str, dict[str, Any]] = {}
+    try:
+        todo = _resume(folder, specs, rows, config, retry_failed, progress)
+
+        def finish(row: dict[str, Any]) -> None:
+            with sigint_held():  # a row counted as kept is on disk
+                rows[row["key"]] = row
+                if folder is not None:
+                    write_episode(folder, row)
+            if progress:
+                progress(row)
+
+        run_specs(todo, finish, workers, **options)
+    except KeyboardInterrupt:
+        kept = _kept(folder, specs, rows, retry_failed)
+        raise interrupted(kept, len(specs) - kept) from None
+    return SweepRows(rows[s.key] for s in specs)
+
+
+def _resume(
+    folder: Path | None,
+    specs: Sequence[EpisodeSpec],
+    rows: dict[str, dict[str, Any]],
+    config: dict[str, Any] | None,
+    retry_failed: bool,
+    progress: Progress | None,
+) -> list[EpisodeSpec]:
+    """Put the rows already in ``folder`` into ``rows``, record the provenance, give
+    ``progress`` the first counts; the specs still to run."""
     todo: list[EpisodeSpec] = list(specs)
     retried = superseded = 0
     if folder is not None:
         superseded = supersede(folder, specs)
         on_disk = finished_keys(folder)
-        rows, todo = load_finished(folder, specs, retry_failed=retry_failed)
+        kept, todo = load_finished(folder, specs, retry_failed=retry_failed)
+        rows.update(kept)
         retried = sum(1 for s in todo if s.key in on_disk)
         write_provenance(folder, config, specs)
-
-    def finish(row: dict[str, Any]) -> None:
-        rows[row["key"]] = row
-        if folder is not None:
-            write_episode(folder, row)
-        if progress:
-            progress(row)
-
     if progress:
         failed = sum(1 for row in rows.values() if row.get("status") != "ok")
         progress(
@@ -89,8 +132,23 @@ def run_sweep(
                 "superseded": superseded,
             }
         )
-    run_specs(todo, finish, workers, **options)
-    return [rows[s.key] for s in specs]
+    return todo
+
+
+def _kept(
+    folder: Path | None,
+    specs: Sequence[EpisodeSpec],
+    rows: dict[str, dict[str, Any]],
+    retry_failed: bool,
+) -> int:
+    """How many of ``specs`` a rerun would keep: those on disk (less the failed ones with
+    ``retry_failed``); none without a folder."""
+    if folder is None:
+        return 0
+    if retry_failed:
+        return sum(1 for row in rows.values() if row.get("status") == "ok")
+    keys = {s.key for s in specs}
+    return len(finished_keys(folder) & keys)
 
 
 def backend_options(backend: str, address: str | None, ray_pip: bool = True) -> dict[str, Any]:
@@ -108,4 +166,4 @@ def backend_options(backend: str, address: str | None, ray_pip: bool = True) -> 
     return {"address": address.strip() if address else None, "pip": ray_pip}
 
 
-__all__ = ["Progress", "backend_options", "run_sweep"]
+__all__ = ["Progress", "SweepRows", "backend_options", "run_sweep"]

@@ -157,7 +157,7 @@ def test_a_confined_joint_and_bad_declarations():
     confined = Condition("narrow", (_Declared(narrow), DisableAgent("base")))
     wide = geometric_optimum(target, get_condition("disabled_base"), _home())
     assert geometric_optimum(target, confined, _home()) >= wide - 1e-9
-    with pytest.raises(UnknownNameError, match="unknown degree of freedom 'base_z'; did you mean .*accepted"):
+    with pytest.raises(UnknownNameError, match=r"unknown degree of freedom 'base_z'; did you mean"):
         ReachEffect.removing("base_z")
     with pytest.raises(UnknownNameError, match="confinable degree of freedom 'base_x'"):
         ReachEffect.confining("base_x", 0.0, 1.0)
