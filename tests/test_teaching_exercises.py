@@ -95,7 +95,12 @@ def test_controller_and_best() -> None:
         def act(self, obs):
             return {"arm": obs["arm"]["base_pose"]}
 
+    class Constant(Good):
+        def act(self, obs):
+            return {"arm": np.zeros(7)}
+
     assert ex.check_controller(Good, "arm")
+    assert "does not change" in ex.check_controller(Constant, "arm").why
     bad = ex.check_controller(Peeks, "arm")
     assert not bad and "outside" in bad.why
     summary = [

@@ -300,19 +300,27 @@ def check_controller(factory: Callable[[], Any], agent: str) -> Verdict:
         obs_set = get_observation_set(getattr(ctrl, "observation_set", "?"))
     except Exception as exc:
         return Verdict(False, f"declare a known observation_set: {exc}")
-    rng = np.random.default_rng(0)
-    signals = {name: rng.normal(size=size) for name, (size, _) in SIGNALS.items()}
-    obs = {agent: Observation(signals, obs_set, agent)}
-    try:
-        out = ctrl.act(obs)
-    except ObservationError as exc:
-        return Verdict(False, f"reads outside its declared set: {exc}")
-    except Exception as exc:
-        return Verdict(False, f"act raised {exc!r}")
-    if set(out) != {agent}:
-        return Verdict(False, f"act must return {{{agent!r}: command}}, got keys {sorted(out)}")
-    if not np.all(np.isfinite(np.asarray(out[agent], dtype=float))):
-        return Verdict(False, "the command has non-finite entries")
+    commands = []
+    for seed in (0, 1):
+        rng = np.random.default_rng(seed)
+        signals = {name: rng.normal(size=size) for name, (size, _) in SIGNALS.items()}
+        try:
+            out = ctrl.act({agent: Observation(signals, obs_set, agent)})
+        except ObservationError as exc:
+            return Verdict(False, f"reads outside its declared set: {exc}")
+        except Exception as exc:
+            return Verdict(False, f"act raised {exc!r}")
+        if set(out) != {agent}:
+            return Verdict(False, f"act must return {{{agent!r}: command}}, got keys {sorted(out)}")
+        command = np.asarray(out[agent], dtype=float)
+        if not np.all(np.isfinite(command)):
+            return Verdict(False, "the command has non-finite entries")
+        commands.append(command)
+    if np.allclose(commands[0], commands[1]):
+        return Verdict(
+            False,
+            "the command does not change with the observation: a feedback law reads its signals",
+        )
     return Verdict(True, f"drives {agent} from {obs_set.name!r} only")
 
 
