@@ -47,3 +47,25 @@ nb_kernel_rgx_aliases = {".*": "python3"}
 html_theme = "furo"
 html_title = "decentral"
 html_static_path: list[str] = []
+
+
+def _tutorial_notebooks() -> str:
+    """Every tutorial as an unexecuted ``.ipynb`` beside its page (``tutorials/NAME.ipynb``
+    on the site), converted by MyST-NB's own reader so the cells are exactly the page's."""
+    import nbformat
+    from myst_nb.core.read import read_myst_markdown_notebook
+
+    out = ROOT / "docs" / "_build" / "notebooks"
+    (out / "tutorials").mkdir(parents=True, exist_ok=True)
+    for page in sorted((ROOT / "docs" / "tutorials").glob("*.md")):
+        text = page.read_text(encoding="utf-8")
+        if not text.startswith("---\nfile_format: mystnb"):
+            continue  # plain Markdown (the index), not a notebook
+        nb = read_myst_markdown_notebook(text)
+        nb.metadata.pop("file_format", None)
+        nb.metadata["language_info"] = {"name": "python"}
+        nbformat.write(nb, out / "tutorials" / f"{page.stem}.ipynb")
+    return str(out)
+
+
+html_extra_path = [_tutorial_notebooks()]
