@@ -152,9 +152,13 @@ def train(
         "config": config_dict(cfg),
         # what decides the numbers besides the code: a changed input is a different run
         "inputs_fingerprint": fingerprint(
-            {"config": config_dict(cfg), "eval_seed": eval_seed, "eval_every": eval_every,
-             "keep_best": keep_best}
-        ),  # fmt: skip
+            {
+                "config": config_dict(cfg),
+                "eval_seed": eval_seed,
+                "eval_every": eval_every,
+                "keep_best": keep_best,
+            }
+        ),
         "provenance": provenance(algo=algo, seed=seed, total_steps=cfg.total_steps),
         "checkpoint": str(ckpt),
         "curve_csv": str(curve_csv),
