@@ -10,4 +10,10 @@ importing this package costs nothing and the core never depends on it:
   observations remove.
 - :mod:`decentral.teaching.networked_mdp`: Theorem 1, exact perturbation effects on a
   networked MDP against the exponential-decay bound (numpy).
+- :mod:`decentral.teaching.decentralized_theory`: DIC and the Niederlinski index, a pairing
+  that detuning cannot save, decentralized fixed modes, simultaneous disk margins (mu).
+- :mod:`decentral.teaching.pg_hypotheses`: Proposition 1 over many updates (tied, disjoint
+  or copied parameters).
+- :mod:`decentral.teaching.exercises`: the tutorials' exercise checks (right or wrong and
+  why, never the answer; answers in ``docs/tutorials/solutions.md``).
 """
