@@ -720,6 +720,8 @@ def bench_regenerate(
             raise UnknownNameError("shipped result", name, known)
     if workers < 0:
         raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    if sample < 0:
+        raise ConfigError(f"--sample must be >= 0 episodes per table, got {sample}")
     if not shipped.DATA_DIR.is_dir():
         raise ConfigError(
             f"{shipped.DATA_DIR} does not exist: the shipped results live in a source "
@@ -735,11 +737,12 @@ def bench_regenerate(
                 if name in shipped.TABLES
                 else item.check(sample, 0)
             )
-            state = "ok" if not problems else f"STALE ({'; '.join(problems)})"
+            more = f"; {len(problems) - 3} more" if len(problems) > 3 else ""
+            state = f"STALE ({'; '.join(problems[:3])}{more})" if problems else "ok"
             if problems and item.stale:
                 state += f"; known: {item.stale}"
             _say(console, f"{name}: {state}; regenerate: {item.regenerate}")
-            failed |= bool(problems)
+            failed |= bool(problems) and not item.stale  # a declared one is reported, not failed
             continue
         table = shipped.TABLES[name]
         _say(err, f"{name}: {len(table.sweeps)} sweeps into {results / name}")

@@ -88,3 +88,24 @@ def test_every_table_records_its_commit_and_the_command_that_makes_it():
         assert len(record["git_commit"]) == 40
         assert record["command"] == f"decentral bench regenerate --only {table.name}"
         assert [s["folder"] for s in record["sweeps"]] == [s.folder for s in table.sweeps]
+
+
+def _decentral(*args: str):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("decentral")
+    return subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=300)
+
+
+def test_the_command_reports_a_declared_stale_result_without_failing():
+    done = _decentral("bench", "regenerate", "--check", "--only", "checkpoints-paper-reward")
+    assert done.returncode == 0, done.stderr
+    assert "checkpoints-paper-reward: STALE (" in done.stdout and "known: trained" in done.stdout
+
+
+def test_the_command_refuses_a_misspelled_name_before_any_work():
+    done = _decentral("bench", "regenerate", "--only", "robustnes")
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "did you mean 'robustness'" in done.stderr
