@@ -8,23 +8,40 @@ are on the solutions page (``docs/tutorials/solutions.md``).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from decentral.teaching.robot_exercises import (
+    OPTIMUM_CHANGES,
+    check_disabled_arm_optimum,
+    check_gap_ratio,
+    check_ladder_signals,
+    check_largest_gap,
+    check_optimum_depends,
+    check_separated_settings,
+)
+from decentral.teaching.verdict import Verdict, close, hinted, number
+
 __all__ = [
     "EXERCISE_GAIN",
+    "OPTIMUM_CHANGES",
     "Verdict",
     "check_best_controller",
     "check_controller",
+    "check_disabled_arm_optimum",
     "check_disk_margin_phase",
     "check_fixed_mode_gain",
+    "check_gap_ratio",
     "check_joint_ratio",
+    "check_ladder_signals",
+    "check_largest_gap",
     "check_local_loss",
     "check_niederlinski",
+    "check_optimum_depends",
     "check_pairing",
     "check_prop1_shipped",
+    "check_separated_settings",
     "check_theorem1_scope",
     "check_two_agent_effect",
     "check_vacuous_until",
@@ -32,40 +49,6 @@ __all__ = [
 
 #: Steady-state gains of the pairing exercise (decentralized_pi.md, exercise 2).
 EXERCISE_GAIN = np.array([[1.0, 2.0], [1.5, 1.0]])
-
-
-@dataclass(frozen=True)
-class Verdict:
-    """``ok`` says right or wrong; ``why`` explains without giving the answer away."""
-
-    ok: bool
-    why: str
-
-    def __bool__(self) -> bool:
-        return self.ok
-
-    def __str__(self) -> str:
-        return ("right: " if self.ok else "not yet: ") + self.why
-
-
-def _close(value: float, truth: float, rel: float = 1e-3) -> bool:
-    return bool(np.isfinite(value) and abs(value - truth) <= rel * max(1.0, abs(truth)))
-
-
-def _number(value: Any) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        return float("nan")
-
-
-def _hints(value: float, truth: float, wrong: Mapping[str, float], default: str) -> Verdict:
-    if _close(value, truth):
-        return Verdict(True, "that is the value")
-    for why, other in wrong.items():
-        if _close(value, other):
-            return Verdict(False, why)
-    return Verdict(False, default)
 
 
 # --- decentralized_pi.md ---------------------------------------------------------------
@@ -83,8 +66,8 @@ def check_niederlinski(value: float) -> Verdict:
     swapped = k[:, ::-1]
     truth = np.linalg.det(swapped) / np.prod(np.diag(swapped))
     diagonal = np.linalg.det(k) / np.prod(np.diag(k))
-    return _hints(
-        _number(value),
+    return hinted(
+        number(value),
         truth,
         {
             "that is the diagonal pairing's index; reorder the inputs first": diagonal,
@@ -134,8 +117,8 @@ def check_fixed_mode_gain(gain: np.ndarray) -> Verdict:
 def check_disk_margin_phase(alpha: float, degrees: float) -> Verdict:
     """The phase change (degrees) that a symmetric disk margin ``alpha`` guarantees."""
     truth = float(np.degrees(2 * np.arctan(alpha / 2)))
-    return _hints(
-        _number(degrees),
+    return hinted(
+        number(degrees),
         truth,
         {
             "that is arctan(alpha): the disk maps delta to (2+delta)/(2-delta)": float(
@@ -186,8 +169,8 @@ def check_prop1_shipped(failed: Iterable[str]) -> Verdict:
 def check_local_loss(dim: int, correlation: float, value: float) -> Verdict:
     """The loss floor of local observations in ``CoupledTask(dim, correlation)``."""
     truth = 2 * dim * (1 - correlation**2)
-    return _hints(
-        _number(value),
+    return hinted(
+        number(value),
         truth,
         {
             "that is one agent's share; both agents miss what they cannot see": dim
@@ -207,8 +190,8 @@ def check_joint_ratio(
     """PPO: the joint ratio of ``n_agents`` agents with equal ratios, and whether a
     centralized clipped objective still learns from the sample (advantage > 0)."""
     truth = agent_ratio**n_agents
-    if not _close(_number(joint), truth):
-        if _close(_number(joint), agent_ratio * n_agents):
+    if not close(number(joint), truth):
+        if close(number(joint), agent_ratio * n_agents):
             return Verdict(False, "the joint ratio of a factorized policy is not a sum")
         return Verdict(False, "the joint probability is a product of the agents' ones")
     learns = truth < 1 + clip
@@ -226,8 +209,8 @@ def check_two_agent_effect(gamma: float, value: float) -> Verdict:
     from decentral.teaching import networked_mdp as nm
 
     truth = nm.distance_bound([1], 2, gamma)
-    return _hints(
-        _number(value),
+    return hinted(
+        number(value),
         truth,
         {
             "that is c rho^(kappa+1), the proof's last line: the perturbed agent's own "
