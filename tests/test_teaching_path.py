@@ -38,3 +38,15 @@ def test_converts_to_a_valid_notebook(page: Path) -> None:
     nb.metadata.pop("file_format", None)
     nbformat.validate(nb)
     assert sum(c.cell_type == "code" for c in nb.cells) >= 2
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.stem)
+def test_exercises_with_checks(page: Path) -> None:
+    from decentral.teaching import exercises
+
+    text = page.read_text(encoding="utf-8")
+    assert "\n## Exercises\n" in text
+    section = text.split("\n## Exercises\n", 1)[1].split("\n## ", 1)[0]
+    assert all(f"**{n}.**" in section for n in (1, 2, 3)) and "solutions.md" in section
+    called = set(re.findall(r"ex\.(check_\w+)\(", section))
+    assert called and all(hasattr(exercises, name) for name in called)
