@@ -55,6 +55,7 @@ def test_largest_gap() -> None:
         ("c", "nominal", "p2"): {"final_distance": 0.02, "gap_to_optimum": 0.02},
     }
     assert ex.check_largest_gap(results, ("b", "nominal", "p1"))
+    assert ex.check_largest_gap(results, ["b", "nominal", "p1"])
     wrong = ex.check_largest_gap(results, ("a", "disabled_arm", "p1"))
     assert not wrong and "geometry" in wrong.why
     assert not ex.check_largest_gap(results, ("c", "nominal", "p2"))

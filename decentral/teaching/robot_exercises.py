@@ -135,6 +135,7 @@ def _metrics(result: Any) -> Mapping[str, float]:
 def check_largest_gap(results: Mapping[Any, Any], answer: Any) -> Verdict:
     """Exercise 3: the run of ``results`` (the page's dict of episodes, or of their
     metrics) that a better controller could improve most."""
+    answer = tuple(answer) if isinstance(answer, list) else answer  # a key typed as a list
     if answer not in results:
         return Verdict(
             False, f"{answer!r} is not a key of results; keys look like {next(iter(results))!r}"
