@@ -21,10 +21,13 @@ A condition is named by
 * an import path ``package.module:NAME`` naming a :class:`Condition`; ``./module.py`` is
   found as controllers' ``module:Class`` are (:mod:`decentral.loader`).
 
-Compose conditions with ``+``::
+Compose conditions with ``+``; give a family its severity in parentheses and any term a
+window in time with ``@`` (:mod:`decentral.fault_syntax`, :data:`FAMILIES`)::
 
     get_condition("disabled_arm+sensor_noise")
     get_condition("nominal+mypkg.faults:speed_cap")
+    get_condition("weak_arm(0.5)@3+latency")     # scale 0.5 from t = 3 s on
+    get_condition("disabled_base@1-4")           # intermittent: inside [1, 4) s
 
 A condition's :attr:`~Condition.fingerprint` hashes its faults' types and fields: it is part
 of an episode's key, so a changed condition is run again, never resumed.
@@ -38,7 +41,7 @@ import dataclasses
 import functools
 import warnings
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint, entry_points
 from types import MappingProxyType
@@ -48,77 +51,13 @@ import numpy as np
 
 from decentral.agents import AGENT_NAMES, AGENTS
 from decentral.errors import ConfigError, UnknownNameError
+from decentral.fault_base import CommandFilter, Fault, InitialState, check_agent
+from decentral.fault_syntax import FORMS, Family, Term, parse_term, split_terms
 from decentral.fingerprint import canonical, fingerprint
 from decentral.loader import load_attribute
 from decentral.reach import ReachEffect, of_faults
 from decentral.robot import LIMITS, spec
-from decentral.simulators.base import InitialState
-
-CommandFilter = Callable[[Mapping[str, np.ndarray], float], Mapping[str, np.ndarray]]
-
-
-class Fault:
-    """A fault's declarations and hooks; each defaults to doing nothing."""
-
-    #: agents whose commands are dropped (they hold still)
-    disabled_agents: frozenset[str] = frozenset()
-    #: arm joints (0-based) held at their initial value
-    locked_arm_joints: frozenset[int] = frozenset()
-
-    def initial_state(self, state: InitialState, rng: np.random.Generator) -> InitialState:
-        return state
-
-    def filter_commands(
-        self, commands: Mapping[str, np.ndarray], time: float
-    ) -> Mapping[str, np.ndarray]:
-        """The commands as this fault lets them through at ``time`` (before the limits)."""
-        return commands
-
-    def command_filter(self, control_dt: float) -> CommandFilter:
-        """A fresh filter for one episode: ``filter(commands, time) -> commands``.
-
-        Stateless faults override :meth:`filter_commands`; a fault with memory (a delay)
-        overrides this and keeps its state in the returned object."""
-        return self.filter_commands
-
-    def observe(self, signals: dict[str, np.ndarray], rng: np.random.Generator) -> None:
-        """Replace entries of ``signals`` (what controllers see, not what the metrics see);
-        the arrays are read-only: assign new ones."""
-
-    def external_force(self, time: float) -> np.ndarray | None:
-        """World-frame force [N] on the :attr:`body` at ``time``, or None."""
-        return None
-
-    def reach(self) -> ReachEffect | None:
-        """What this fault leaves reachable given unlimited time (the geometric optimum reads
-        it, with ``disabled_agents`` and ``locked_arm_joints``), or None: not declared, the
-        optimum is unknown. A fault that overrides no hook changes nothing else; one that
-        does must say (``ReachEffect.unchanged()`` if it only slows or disturbs)."""
-        kind = type(self)
-        hooks = ("initial_state", "filter_commands", "command_filter", "observe", "external_force")
-        if any(getattr(kind, h) is not getattr(Fault, h) for h in hooks):
-            return None
-        return ReachEffect.unchanged()
-
-    #: the body an external force acts on
-    body: str = "panda_hand"
-
-    # what the pipeline must run each step: only the hooks a fault overrides
-    @property
-    def filters_commands(self) -> bool:
-        kind = type(self)
-        return (
-            kind.filter_commands is not Fault.filter_commands
-            or kind.command_filter is not Fault.command_filter
-        )
-
-    @property
-    def corrupts_signals(self) -> bool:
-        return type(self).observe is not Fault.observe
-
-    @property
-    def pushes(self) -> bool:
-        return type(self).external_force is not Fault.external_force
+from decentral.timed_faults import BaseDrift, SensorBias, Windowed
 
 
 @dataclass(frozen=True)
@@ -128,7 +67,7 @@ class DisableAgent(Fault):
     agent: str
 
     def __post_init__(self) -> None:
-        _check_agent(self.agent)
+        check_agent(self.agent)
 
     @property
     def disabled_agents(self) -> frozenset[str]:  # type: ignore[override]
@@ -207,11 +146,6 @@ class Push(Fault):
         return ReachEffect.unchanged()  # a push ends; the time after it is unlimited
 
 
-def _check_agent(agent: str) -> None:
-    if agent not in AGENT_NAMES:
-        raise UnknownNameError("agent", agent, AGENT_NAMES)
-
-
 @dataclass(frozen=True)
 class ScaleCommands(Fault):
     """A weakened actuator: the agent's commands arrive multiplied by ``factor``. Above 0
@@ -222,7 +156,7 @@ class ScaleCommands(Fault):
     factor: float = 0.3
 
     def __post_init__(self) -> None:
-        _check_agent(self.agent)
+        check_agent(self.agent)
         if not 0.0 <= self.factor <= 1.0:
             raise ConfigError(f"ScaleCommands factor {self.factor}; accepted: 0 <= factor <= 1")
 
@@ -246,7 +180,7 @@ class DelayCommands(Fault):
     delay: float = 0.25
 
     def __post_init__(self) -> None:
-        _check_agent(self.agent)
+        check_agent(self.agent)
         if not 0.0 <= self.delay <= 10.0:
             raise ConfigError(f"DelayCommands delay {self.delay} s; accepted: 0 to 10 s")
 
@@ -419,7 +353,7 @@ def _as_condition(value: Any, name: str, where: str) -> Condition:
     return value if value.name == name else dataclasses.replace(value, name=name)
 
 
-def _one_condition(name: str) -> Condition:
+def _named(name: str) -> Condition:
     if name in CONDITIONS:
         return CONDITIONS[name]
     if ":" in name:
@@ -436,11 +370,38 @@ def _one_condition(name: str) -> Condition:
     return _as_condition(value, name, f"condition {name!r} ({GROUP} = {ep.value})")
 
 
+def _one_condition(text: str) -> Condition:
+    """One term: a name, with a family's severity and a window if written."""
+    if text in CONDITIONS or not any(c in text for c in "(@"):
+        return _named(text)
+    term = parse_term(text)
+    family = FAMILIES.get(term.name)
+    if term.param is None:
+        condition = _named(term.name)
+    elif family is None:
+        raise ConfigError(
+            f"condition {text!r}: {term.name!r} takes no severity; accepted: "
+            f"{', '.join(f'{n}(...)' for n in FAMILIES)}"
+        )
+    else:
+        faults = family.build(family.check(term.param, text))
+        condition = Condition(text, faults, f"{term.name} with {family.parameter} {term.param:g}")
+    if term.timed:
+        end = "" if term.end == float("inf") else f" until {term.end:g} s"
+        try:
+            faults = tuple(Windowed(f, term.start, term.end) for f in condition.faults)
+        except ConfigError as exc:
+            raise ConfigError(f"condition {text!r}: {exc}") from None
+        text_time = f"{condition.description}, from {term.start:g} s{end}"
+        condition = Condition(text, faults, text_time)
+    return condition if condition.name == text else dataclasses.replace(condition, name=text)
+
+
 def get_condition(name: str | Condition) -> Condition:
     """A condition by name (see the module docstring); ``a+b`` composes conditions."""
     if isinstance(name, Condition):
         return name
-    parts = [p.strip() for p in str(name).split("+")]
+    parts = split_terms(str(name))
     condition = _one_condition(parts[0])
     for part in parts[1:]:
         condition = condition + _one_condition(part)
@@ -462,7 +423,41 @@ _builtin: Mapping[str, tuple[tuple[Fault, ...], str]] = {
     "weak_base": ((ScaleCommands("base", 0.3),), "base velocities scaled by 0.3"),
     "lagging_arm": ((DelayCommands("arm", 0.25),), "arm commands applied 0.25 s late"),
     "latency": ((Latency(1),), "every command arrives one control step (50 ms) late"),
+    "base_drift": ((BaseDrift(0.05),), "+0.05 m/s added to the base's forward command"),
+    "sensor_bias": ((SensorBias(0.02),), "the measured hand position reads 0.02 m off per axis"),
 }
+
+
+def _scaled(agent: str):
+    return lambda factor: (ScaleCommands(agent, factor),)
+
+
+def _delayed(agent: str):
+    return lambda delay: (DelayCommands(agent, delay),)
+
+
+def _faults(kind: type[Fault]):
+    return lambda value: (kind(value),)
+
+
+def _perturbed(magnitude: float) -> tuple[Fault, ...]:
+    return (DisableAgent("arm"), PerturbArmStart(magnitude))
+
+
+#: the conditions that take a severity, ``NAME(value)``; the bare name is its default
+FAMILIES: Mapping[str, Family] = MappingProxyType(
+    {
+        "weak_arm": Family("the arm's command scale", 0, 1, 0.3, _scaled("arm")),
+        "weak_base": Family("the base's command scale", 0, 1, 0.3, _scaled("base")),
+        "lagging_arm": Family("the arm's delay [s]", 0, 10, 0.25, _delayed("arm")),
+        "latency": Family("the latency [steps]", 0, 100, 1, _faults(Latency), integer=True),
+        "sensor_noise": Family("the noise std", 0, 1, 0.01, _faults(SensorNoise)),
+        "perturbed_start": Family("the start perturbation [rad]", 0, 3, 0.5, _perturbed),
+        "push": Family("the push [N]", 0, 1000, 60, lambda f: (Push((0.0, float(f), 0.0)),)),
+        "base_drift": Family("the base's forward drift [m/s]", -1, 1, 0.05, _faults(BaseDrift)),
+        "sensor_bias": Family("the hand position's bias [m]", -1, 1, 0.02, _faults(SensorBias)),
+    }
+)
 _BUILTIN = {name: Condition(name, faults, text) for name, (faults, text) in _builtin.items()}
 CONDITIONS.update(_BUILTIN)
 #: the built-in conditions (read-only; :data:`CONDITIONS` holds them and the registered ones)
@@ -471,7 +466,10 @@ BUILTIN_CONDITIONS: Mapping[str, Condition] = MappingProxyType(_BUILTIN)
 __all__ = [
     "BUILTIN_CONDITIONS",
     "CONDITIONS",
+    "FAMILIES",
+    "FORMS",
     "IMPORT_PATH",
+    "BaseDrift",
     "CommandFilter",
     "Condition",
     "DelayCommands",
@@ -484,8 +482,11 @@ __all__ = [
     "Push",
     "ReachEffect",
     "ScaleCommands",
+    "SensorBias",
     "SensorNoise",
     "StuckYaw",
+    "Term",
+    "Windowed",
     "available_conditions",
     "get_condition",
     "register_condition",

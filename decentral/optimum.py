@@ -9,6 +9,11 @@ general it is ``min ||FK(q_free, q_frozen) - p*||`` over the DOFs the condition 
 line of its start heading when its yaw is held, turning on the spot when its position is
 held), found numerically. A condition with a fault that declares nothing has an unknown
 optimum: NaN, with a warning once per condition.
+
+A fault with an onset (:class:`~decentral.timed_faults.Windowed`) is taken in time
+(:func:`episode_optimum`): the faults still acting when the episode ends count, from the
+state at the latest of their onsets; a fault whose window closed before the end counts as
+healed (the robot has the rest of the episode to recover).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from decentral.conditions import Condition, InitialState
 from decentral.errors import ConfigError, UnknownOptimumWarning
 from decentral.reach import ARM_DOFS, ReachEffect
 from decentral.robot import LIMITS, Kinematics, spec
+from decentral.timed_faults import EDGE_TOL, windows
 
 _KIN: Kinematics | None = None
 _WARNED: set[str] = set()
@@ -98,6 +104,37 @@ def geometric_optimum(target: np.ndarray, condition: Condition, initial: Initial
         _warn_unknown(condition)
         return math.nan
     return reach_optimum(target, reach, initial)
+
+
+def episode_optimum(
+    target: np.ndarray,
+    condition: Condition,
+    initial: InitialState,
+    times: np.ndarray,
+    base_poses: np.ndarray,
+    arm_qs: np.ndarray,
+    duration: float,
+) -> float:
+    """The optimum of one episode of ``duration`` [s] whose state was ``base_poses[k]``,
+    ``arm_qs[k]`` at ``times[k]``. Without a fault in time it is :func:`geometric_optimum`
+    from ``initial``. With one: the faults still acting at ``duration`` (permanent ones, and
+    windows that end at or after it) from the recorded state at the latest onset among them
+    (the first row at or after it; the last row if the episode ended earlier); the faults
+    whose window ended before ``duration`` are left out (the robot recovers)."""
+    timed = windows(condition.faults)
+    if not timed:
+        return geometric_optimum(target, condition, initial)
+    lasting = tuple(f for f in condition.faults if f not in timed or f.lasts(duration))
+    onset = max((f.start for f in windows(lasting)), default=0.0)
+    state = initial
+    if onset > 0.0 and len(times):
+        k = int(np.searchsorted(times, onset - EDGE_TOL))
+        k = min(k, len(times) - 1)
+        pose, arm = np.array(base_poses[k], dtype=float), np.array(arm_qs[k], dtype=float)
+        if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(arm))):
+            return math.nan  # the state went non-finite before the onset
+        state = InitialState(pose, arm)
+    return geometric_optimum(target, Condition(condition.name, lasting), state)
 
 
 def reach_optimum(target: np.ndarray, reach: ReachEffect, initial: InitialState) -> float:

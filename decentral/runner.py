@@ -17,7 +17,8 @@ from decentral.conditions import Condition, get_condition
 from decentral.errors import ConfigError, ControllerError, DecentralError, SimulationError
 from decentral.interface import Task, Team
 from decentral.metrics import DEFAULT_SUCCESS_TOL, episode_metrics, torque_peak_ratio
-from decentral.optimum import geometric_optimum
+from decentral.optimum import episode_optimum
+from decentral.timed_faults import check_windows
 from decentral.trace import Trace
 from decentral.world import DEFAULT_CONTROL_DT, DEFAULT_DURATION, DEFAULT_SIMULATOR, World
 
@@ -122,6 +123,7 @@ def run_episode(
     condition = get_condition(condition)
     if not duration > 0 or not np.isfinite(duration):
         raise ConfigError(f"duration {duration} must be a finite number of seconds > 0")
+    check_windows(condition, duration)
     if world is None:
         world = World(condition, control_dt, simulator)
     elif world.condition.name != condition.name:
@@ -164,7 +166,9 @@ def run_episode(
         failure = _traceback.format_exc()
     loop_time = _time.perf_counter() - loop_started
     trace = trace.finish(target)
-    optimum = geometric_optimum(target, condition, world.initial)
+    optimum = episode_optimum(
+        target, condition, world.initial, trace.time, trace.base_pose, trace.arm_q, duration
+    )
     metrics = episode_metrics(trace.time, trace.distance, optimum, success_tol)
     metrics["arm_torque_peak_ratio"] = torque_peak_ratio(trace.arm_torque, world.limits.arm_torque)
     if status != "ok":

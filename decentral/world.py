@@ -26,6 +26,7 @@ from decentral.conditions import Condition, get_condition
 from decentral.robot import LIMITS, Limits, spec
 from decentral.simulators import Actuation, InitialState, Simulator, make_simulator
 from decentral.task import CONTROL_DT, EPISODE_DURATION
+from decentral.timed_faults import windows
 
 DEFAULT_CONTROL_DT = CONTROL_DT
 DEFAULT_DURATION = EPISODE_DURATION
@@ -87,6 +88,8 @@ class World:
         arm_enabled = np.full(len(spec.ARM_JOINTS), "arm" not in self.condition.disabled_agents)
         arm_enabled[sorted(self.condition.locked_arm_joints)] = False
         self._arm_enabled = None if arm_enabled.all() else arm_enabled
+        # faults with an onset that drop an agent or lock a joint: masks chosen each step
+        self._timed_masks = [f for f in windows(faults) if f.masks]
         self._filtering = [f for f in faults if f.filters_commands]
         self._filters = []
         self._observers = [f for f in faults if f.corrupts_signals]
@@ -143,17 +146,34 @@ class World:
             self._warn_far_clipping(commands)
         for command_filter in self._filters:
             commands = command_filter(commands, self.time)
+        base_enabled, arm_enabled = self._base_enabled, self._arm_enabled
+        if self._timed_masks:
+            base_enabled, arm_enabled = self._masks_at(self.time)
         state = actuate(
             self.limits,
             self.actuators,
             commands.get("base", _zero_command("base")),
             commands.get("arm", _zero_command("arm")),
-            self._base_enabled,
-            self._arm_enabled,
+            base_enabled,
+            arm_enabled,
             self.control_dt,
         )
         self.actuators = state
         return Actuation(state.base, state.arm, state.arm_reference)
+
+    def _masks_at(self, time: float) -> tuple[bool | None, np.ndarray | None]:
+        """The base and arm masks at ``time``: the permanent ones and the windowed faults
+        acting then."""
+        base = self._base_enabled is None
+        arm = np.ones(len(spec.ARM_JOINTS), bool)
+        if self._arm_enabled is not None:
+            arm &= self._arm_enabled
+        for fault in self._timed_masks:
+            if fault.active(time):
+                base = base and "base" not in fault.fault.disabled_agents
+                arm[:] &= "arm" not in fault.fault.disabled_agents
+                arm[sorted(fault.fault.locked_arm_joints)] = False
+        return (None if base else False), (None if arm.all() else arm)
 
     def _warn_far_clipping(self, commands: Mapping[str, np.ndarray]) -> None:
         """Warn, once per episode and agent, when a requested command exceeds its velocity
@@ -190,6 +210,6 @@ class World:
         if self._observers:
             observed = dict(true)
             for fault in self._observers:
-                fault.observe(observed, self.rng)
+                fault.observe_at(observed, self.rng, self.time)
         _read_only(true, observed)
         return StepResult(self.time, observed, true, applied)

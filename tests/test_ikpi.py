@@ -153,7 +153,7 @@ HIGH, HIGH_OPTIMUM = [0.0, 0.0, 2.5], 0.8235
 def test_every_ikpi_ends_at_the_optimum_for_a_target_above_all_reach(name, monkeypatch):
     from decentral import runner
 
-    monkeypatch.setattr(runner, "geometric_optimum", lambda *args: HIGH_OPTIMUM)
+    monkeypatch.setattr(runner, "episode_optimum", lambda *args: HIGH_OPTIMUM)
     result = run_episode(build_team(name), HIGH, duration=20.0)
     assert abs(result.metrics["final_distance"] - HIGH_OPTIMUM) <= 0.01
 

@@ -395,7 +395,7 @@ def test_mpcs_end_at_the_optimum_for_a_target_above_all_reach(centralized, pair,
     from decentral import runner
 
     optimum = 2.5 - problems.SHOULDER[2] - problems.REACH  # the reach ball, checked above
-    monkeypatch.setattr(runner, "geometric_optimum", lambda *args: optimum)
+    monkeypatch.setattr(runner, "episode_optimum", lambda *args: optimum)
     team = Team(decentralized_mpc()) if pair else centralized
     result = run_episode(team, [0.0, 0.0, 2.5], "nominal", duration=20.0)
     assert abs(result.metrics["final_distance"] - optimum) <= 0.01
