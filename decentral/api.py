@@ -35,6 +35,7 @@ from decentral.scenario import EpisodeSpec, Scenario, check_dynamics, load_scena
 from decentral.sweep import Progress, SweepRows, run_sweep
 from decentral.targets import floor_warning, parse_target
 from decentral.task import CONTROL_DT, EPISODE_DURATION
+from decentral.timed_faults import check_windows
 
 
 def as_team(controller: Any, **params: Any) -> Team:
@@ -193,6 +194,8 @@ def plan_sweep(
         changes["dynamics"] = check_dynamics(dynamics)
     if changes:
         scn = dataclasses.replace(scn, **changes)
+    for name in scn.conditions:  # a fault starting after the episode ends, before any runs
+        check_windows(get_condition(name), scn.duration)
     specs = scn.episodes(names)
     config = {
         "scenario": scn.name,

@@ -130,8 +130,13 @@ def plugins(specs: list[str] | tuple[str, ...]) -> dict[str, dict[str, Any]]:
 
 
 def _condition_source(part: str) -> dict[str, Any] | None:
-    """Where one condition name (no ``+``) is defined; None for a built-in one."""
+    """Where one condition name (no ``+``) is defined; None for a built-in one (a severity
+    or a window, ``weak_arm(0.5)@3``, is the source of its name, ``weak_arm``)."""
     from decentral.conditions import BUILTIN_CONDITIONS, CONDITIONS, GROUP
+    from decentral.fault_syntax import parse_term
+
+    if part not in CONDITIONS and any(c in part for c in "(@"):
+        part = parse_term(part).name
 
     if part in CONDITIONS:
         builtin = BUILTIN_CONDITIONS.get(part) is CONDITIONS[part]
@@ -152,6 +157,7 @@ def condition_records(conditions: list[Any] | tuple[Any, ...]) -> dict[str, dict
     """Per condition (a name or a :class:`~decentral.conditions.Condition`): its
     ``fingerprint``, its ``faults`` as data and the ``sources`` of its parts not built in."""
     from decentral.conditions import get_condition
+    from decentral.fault_syntax import split_terms
 
     out: dict[str, dict[str, Any]] = {}
     for item in conditions:
@@ -162,7 +168,7 @@ def condition_records(conditions: list[Any] | tuple[Any, ...]) -> dict[str, dict
                 "fingerprint": condition.fingerprint,
                 "faults": condition.definition(),
             }
-            parts = [p.strip() for p in str(name).split("+")]
+            parts = split_terms(str(name))
             sources = {p: s for p in parts if (s := _condition_source(p)) is not None}
             if sources:
                 record["sources"] = sources

@@ -48,6 +48,7 @@ from decentral.loader import import_from_cwd
 from decentral.metrics import DEFAULT_SUCCESS_TOL
 from decentral.observability import OBSERVATION_SETS, ObservationSet
 from decentral.targets import TARGETS, floor_warning
+from decentral.timed_faults import check_windows
 from decentral.world import DEFAULT_CONTROL_DT, DEFAULT_DURATION
 from decentral.world import DEFAULT_SIMULATOR as DEFAULT_DYNAMICS
 
@@ -292,7 +293,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     _check_ranges(values, source)
     for name in values["conditions"]:
         try:
-            get_condition(name)
+            check_windows(get_condition(name), float(values["duration"]))
         except ConfigError as exc:  # unknown, or a module:NAME that does not load
             raise ScenarioError(f"{source}: field 'conditions': {exc}") from None
     for name in values["controllers"]:
