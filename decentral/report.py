@@ -6,7 +6,8 @@
 the geometric optimum over time with its 10-90 % band across episodes) plus one
 ``figures/<condition>.png`` per condition, and the statistics over runs of
 :mod:`decentral.report_runs` (IQM with bootstrap intervals, probabilities of improvement,
-``figures/profiles.png``, the paper's claims).
+``figures/profiles.png``, the paper's claims), and for a family of one fault at several
+severities its fragility curves (:mod:`decentral.report_fragility`).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy as np
 from decentral.errors import ConfigError
 from decentral.metrics import gap_trace, summarize, unknown_optimum
 from decentral.registry import split_run
+from decentral.report_fragility import fragility_section
 from decentral.report_runs import runs_section, to_html
 from decentral.results import load_provenance, load_rows
 from decentral.task import OPTIMUM_TOL
@@ -266,6 +268,10 @@ def write_report(results: str | Path, out: str | Path | None = None) -> dict[str
     md += [summary_table(rows), notes, "", "## Failed episodes", ""]
     md += [f"- {c} / {k}: {n} × {reason}" for c, k, reason, n in failures] or ["none"]
     md += ["", "## Gap to the geometric optimum", "", "![grid](figures/grid.png)", ""]
+    fragility, figures = fragility_section(rows, folder)
+    paths.update(figures)
+    if fragility:
+        md += ["## Fragility curves", "", *fragility]
     runs = runs_section(rows, folder)
     if runs.figure is not None:
         paths["profiles"] = runs.figure
@@ -290,6 +296,7 @@ td{{text-align:right}}td:nth-child(-n+2){{text-align:left}}img{{max-width:100%}}
 <h2>Failed episodes</h2>{f"<ul>{fails}</ul>" if fails else "<p>none</p>"}
 <h2>Gap to the geometric optimum</h2>
 <img alt="gap to optimum grid" src="data:image/png;base64,{image}">
+{f"<h2>Fragility curves</h2>{to_html(fragility, folder)}" if fragility else ""}
 <h2>Statistics over runs</h2>{to_html(runs.markdown, folder)}
 <h2>Provenance</h2><ul>{"".join(f"<li>{e(line)}</li>" for line in prov_lines)}</ul>
 </body></html>

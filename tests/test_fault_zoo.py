@@ -265,3 +265,46 @@ def test_the_fault_zoo_scenario_loads():
     assert any("@" in c and "-" in c for c in zoo.conditions)  # intermittent
     for name in zoo.conditions:
         get_condition(name)
+
+
+def test_the_report_draws_a_fragility_curve_per_controller(tmp_path):
+    import json
+
+    from decentral.report import write_report
+    from decentral.report_fragility import families
+    from decentral.results import load_rows
+    from decentral.scenario import parse_scenario
+    from decentral.sweep import run_sweep
+
+    scenario = parse_scenario(
+        'name = "tiny-zoo"\ncontrollers = ["ikpi-decentralized"]\n'
+        'conditions = ["weak_arm(0.1)", "weak_arm(0.5)@0.5", "lagging_arm(0.5)"]\n'
+        'targets = ["p1"]\nrepetitions = 1\nduration = 1.0\n'
+    )
+    out = tmp_path / "results"
+    run_sweep(scenario.episodes(), out=out, config={"scenario": "tiny-zoo", "seed": 0})
+    # synthetic episodes: a second controller, and the family at two more severities
+    for path in sorted((out / "episodes").glob("*.json")):
+        row = json.loads(path.read_text())
+        for controller, severity_ in (
+            ("other", "0.1"),
+            ("other", "0.9"),
+            ("ikpi-decentralized", "0.9"),
+        ):
+            if not row["condition"].startswith("weak_arm(0.1)"):
+                continue
+            fake = {**row, "controller": controller, "condition": f"weak_arm({severity_})"}
+            fake["metrics"] = {**row["metrics"], "gap_to_optimum": 0.1 * float(severity_)}
+            fake["key"] = f"{row['key']}-{controller}-{severity_}"
+            (out / "episodes" / f"{fake['key']}.json").write_text(json.dumps(fake))
+    found = families(load_rows(out))
+    assert list(found) == ["weak_arm(·)"]  # one severity each of the others: no curve
+    assert found["weak_arm(·)"].severities == [0.1, 0.9]
+    assert set(found["weak_arm(·)"].gaps) == {"ikpi-decentralized", "other"}
+    paths = write_report(out, tmp_path / "report")
+    figure = paths["fragility_weak_arm(·)"]
+    assert figure.name == "fragility-weak_arm.png"
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "## Fragility curves" in paths["markdown"].read_text()
+    page = paths["html"].read_text()
+    assert "<h2>Fragility curves</h2>" in page and 'alt="fragility weak_arm(·)"' in page
