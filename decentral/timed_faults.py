@@ -172,7 +172,7 @@ def check_windows(condition, duration: float) -> None:
         if fault.start >= duration - EDGE_TOL:
             raise ConfigError(
                 f"condition {condition.name!r}: {type(fault.fault).__name__} starts at "
-                f"{fault.start:g} s, after the {duration:g} s episode ends; accepted: an "
+                f"{fault.start:g} s, when the {duration:g} s episode is over; accepted: an "
                 f"onset before {duration:g} s"
             )
 

@@ -239,7 +239,7 @@ def test_a_permanent_fault_with_a_later_one_counts_both_from_the_later_onset():
 def test_an_onset_after_the_episode_is_refused_before_it_runs():
     from decentral.runner import run_episode
 
-    with pytest.raises(ConfigError, match="after the 5 s episode ends"):
+    with pytest.raises(ConfigError, match="when the 5 s episode is over"):
         run_episode(None, [1.0, 0.5, 0.6], "disabled_base@6", duration=5.0)
 
 
