@@ -126,7 +126,8 @@ def _positive(value: float, name: str) -> float:
 _CONDITION_HELP = (
     "condition: a name from `decentral list` (entry points 'decentral.conditions' included) "
     "or package.module:NAME naming a Condition (./module.py is found too); compose with '+', "
-    "e.g. nominal+mymod:speed_cap"
+    "e.g. nominal+mymod:speed_cap; a severity NAME(S) and a window NAME@ON or NAME@ON-OFF "
+    "[s], e.g. 'weak_arm(0.5)@3', 'disabled_base@1-4' (docs/conditions_metrics.md)"
 )
 
 
@@ -458,7 +459,8 @@ def sweep_cmd(
             "--conditions",
             "--condition",
             help="conditions, repeated or ','-separated: names or package.module:NAME, "
-            "composed with '+' (default: the scenario's)",
+            "composed with '+', with a severity and a window as in run (e.g. "
+            "'lagging_arm(0.6)', 'disabled_base@5'; default: the scenario's)",
         ),
     ] = None,
     duration: Annotated[
