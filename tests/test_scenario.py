@@ -61,7 +61,8 @@ def test_malformed_scenarios_name_file_and_field(text, message):
 
 
 def test_unknown_scenario_name():
-    with pytest.raises(UnknownNameError, match="unknown scenario 'nope'; accepted: fault-zoo, faults, paper"):
+    accepted = "unknown scenario 'nope'; accepted: fault-zoo, faults, paper"
+    with pytest.raises(UnknownNameError, match=accepted):
         load_scenario("nope")
 
 
