@@ -39,6 +39,12 @@ def _decentral() -> list[str]:
     return [str(script)] if script.is_file() else [sys.executable, "-m", "decentral.cli"]
 
 
+def _as_from_a_terminal() -> None:
+    # a shell starts a background job (CI's `cmd &`) with SIGINT ignored, and the test's own
+    # processes inherit that; an interactive shell starts the command with SIGINT at default
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 class _Run:
     """``decentral ARGS`` (or ``command``) in a process group of its own, so that SIGINT to
     the group is what a terminal's Ctrl-C sends: the command and its workers alike."""
@@ -47,7 +53,7 @@ class _Run:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self.proc = subprocess.Popen(
             command or [*_decentral(), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-            text=True, start_new_session=True, env=env,
+            text=True, start_new_session=True, env=env, preexec_fn=_as_from_a_terminal,
         )  # fmt: skip
         self.out: list[str] = []
         self.err: list[str] = []
