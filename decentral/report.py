@@ -30,6 +30,7 @@ import numpy as np
 
 from decentral.errors import ConfigError
 from decentral.metrics import gap_trace, summarize, unknown_optimum
+from decentral.plots import save_figure
 from decentral.registry import split_run
 from decentral.report_fragility import fragility_section
 from decentral.report_runs import runs_section, to_html
@@ -203,11 +204,7 @@ def _plot_grid(rows: Sequence[dict[str, Any]], conditions: list[str], path: Path
                 ax.set_xlabel("time [s]")
             if i == j == 0:
                 ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _provenance_lines(prov: dict[str, Any], rows: Sequence[dict[str, Any]]) -> list[str]:

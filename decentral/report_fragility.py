@@ -26,6 +26,7 @@ import numpy as np
 
 from decentral.conditions import FAMILIES
 from decentral.fault_syntax import severity
+from decentral.plots import save_figure
 from decentral.registry import split_run
 
 
@@ -84,11 +85,7 @@ def plot_family(fam: FragilityFamily, path: Path) -> Path:
     ax.set_ylim(bottom=0.0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def fragility_section(rows: Sequence[dict[str, Any]], folder: Path) -> tuple[list[str], dict]:

@@ -23,6 +23,7 @@ import numpy as np
 
 from decentral.claims import check_claims, missing_for_claims
 from decentral.metrics import unknown_optimum
+from decentral.plots import save_figure
 from decentral.statistics import Estimate, Scores, iqm, pairwise, profiles, rate, score_matrices
 
 #: gap thresholds of the performance profiles [m]
@@ -143,11 +144,7 @@ def _plot_profiles(gaps: dict[str, dict[str, Scores]], path: Path, reps: int) ->
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("fraction of episodes with gap ≤ τ")
     axes[0][-1].legend(fontsize=6, loc="lower right")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _claims(rows: Sequence[dict[str, Any]], reps: int) -> list[str]:
