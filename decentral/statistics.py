@@ -10,12 +10,32 @@ is left out for every method, and so is one whose score is unknown (a metric rea
 optimum when a fault declares no effect on reach).
 
 * :func:`score_matrices` -- those matrices per condition and method;
-* :func:`iqm` -- interquartile mean with stratified-bootstrap 95 % intervals;
-* :func:`rate` -- the mean of a 0/1 metric (``diverged``, ``success``), same intervals;
+* :func:`run_iqm` / :func:`run_mean` -- each run's own aggregate over its tasks;
+* :func:`iqm` -- the mean over runs of each run's IQM, with a 95 % interval over runs;
+* :func:`rate` -- the mean of a 0/1 metric (``diverged``, ``success``), same interval;
+* :func:`degradation` -- each run's IQM under a condition minus the same run's in nominal,
+  averaged over runs, same interval (paired by run);
 * :func:`improvement` -- probability of improvement ``P(X < Y)`` for lower-is-better
-  scores, per pair, with intervals (rliable's bootstrap of :func:`probability_of_improvement`);
+  scores, per pair, with intervals over runs;
 * :func:`profiles` -- performance profiles: fraction of episodes with score <= tau;
 * :func:`curve_band` -- a learning-curve IQM over runs with its interval per step.
+
+**The run is the unit.** The tasks are episodes of the same few trained policies, so the
+episodes of one run are not independent draws: a bootstrap that resamples runs
+independently per task (rliable's stratified bootstrap over a runs x tasks matrix) mixes
+the seeds across tasks and gives intervals 2-3x too narrow when the seeds differ. Here
+every estimate first aggregates each run over its tasks, then bootstraps over whole runs:
+rliable's ``get_interval_estimates`` over a ``(runs x 1)`` matrix of run aggregates (one
+stratum: resampling its rows is resampling whole runs), percentile intervals. Whole-run
+rather than hierarchical (runs, then episodes within runs): a run's aggregate already
+carries its episodes' noise, and resampling them again adds that within-run variance a
+second time (a conservative interval); the quantity asked about is what a new seed of the
+method would do, whose sampling unit is the seed. A plain percentile interval over ``n``
+runs is too narrow for small ``n`` (its spread is the runs' with divisor ``n``, and a
+normal rather than Student quantile); :func:`expanded_size` widens it as Hesterberg's
+*expanded percentile* interval does. Even so, nothing rescues 3 runs (the interval is
+then their range, which covers the truth ~3/4 of the time); the report says so for a
+method with fewer than :data:`FEW_RUNS` runs.
 
 Bootstraps draw from numpy's global generator (rliable's own choice); each call here seeds
 it (``seed``) and restores it afterwards, so a report is reproducible.
@@ -34,13 +54,14 @@ from typing import Any
 import numpy as np
 import scipy.stats
 from rliable import library as rly
-from rliable import metrics as rlm
 
 from decentral.metrics import OPTIMUM_METRICS, unknown_optimum
 from decentral.registry import split_run
 
 #: the interval estimates' coverage
 CONFIDENCE = 0.95
+#: fewer runs than this: the report warns that the interval over runs is unreliable
+FEW_RUNS = 5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,26 +163,82 @@ def _seeded(seed: int) -> Iterator[None]:
         np.random.set_state(state)
 
 
-def _estimate(scores: Scores, func, reps: int, seed: int) -> Estimate:
+def run_iqm(values: np.ndarray) -> np.ndarray:
+    """Each run's interquartile mean over its tasks (``values[run, task]`` -> ``[run]``);
+    a failed episode (``inf``) in a run's top quarter is trimmed, more make it ``inf``."""
+    with warnings.catch_warnings(), np.errstate(invalid="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.atleast_1d(scipy.stats.trim_mean(values, proportiontocut=0.25, axis=1))
+
+
+def run_mean(values: np.ndarray) -> np.ndarray:
+    """Each run's mean over its tasks (a 0/1 metric: the run's rate)."""
+    return np.mean(values, axis=1)
+
+
+def expanded_size(runs: int, confidence: float = CONFIDENCE) -> float:
+    """The percentile interval's size over ``runs`` runs that gives ``confidence``:
+    Hesterberg's expanded percentile interval (Hesterberg 2015, "What teachers should
+    know about the bootstrap"): the normal quantile ``sqrt(n / (n - 1)) t_{n-1}``, so
+    that 10 runs take the 98.3 % percentile interval for a 95 % one."""
+    if runs < 2:
+        return confidence
+    t = scipy.stats.t.ppf(0.5 + confidence / 2, runs - 1)
+    size = 1 - 2 * scipy.stats.norm.cdf(-math.sqrt(runs / (runs - 1)) * t)
+    return float(min(size, 1 - 1e-9))  # 2 runs: their range (arch wants size < 1)
+
+
+def _mean_over_runs(s: np.ndarray) -> np.ndarray:
+    return np.array([np.mean(s)])
+
+
+def over_runs(per_run: np.ndarray, reps: int = 2000, seed: int = 0) -> Estimate:
+    """The mean of the run aggregates ``per_run`` with a whole-run bootstrap interval:
+    rliable's interval estimate over the ``(runs x 1)`` matrix (one stratum, so its rows,
+    the runs, are resampled whole), expanded (:func:`expanded_size`)."""
+    per_run = np.asarray(per_run, dtype=float)
     with _seeded(seed), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # inf - inf in percentiles: NaN
         point, interval = rly.get_interval_estimates(
-            {"m": scores.values}, lambda s: np.array([func(s)]), reps=reps,
-            confidence_interval_size=CONFIDENCE,
+            {"m": per_run[:, None]}, _mean_over_runs, reps=reps,
+            confidence_interval_size=expanded_size(len(per_run)),
         )  # fmt: skip
     value = float(point["m"][0])
     low, high = (math.inf if math.isnan(b) else float(b) for b in interval["m"][:, 0])
-    return Estimate(value, low, high, len(scores.runs), scores.episodes)
+    return Estimate(value, low, high, len(per_run))
+
+
+def _estimate(scores: Scores, per_run, reps: int, seed: int) -> Estimate:
+    est = over_runs(per_run(scores.values), reps, seed)
+    return dataclasses.replace(est, episodes=scores.episodes)
 
 
 def iqm(scores: Scores, reps: int = 2000, seed: int = 0) -> Estimate:
-    """Interquartile mean over all runs x tasks, stratified-bootstrap interval over runs."""
-    return _estimate(scores, rlm.aggregate_iqm, reps, seed)
+    """Mean over runs of each run's IQM over its tasks, whole-run bootstrap interval."""
+    return _estimate(scores, run_iqm, reps, seed)
 
 
 def rate(scores: Scores, reps: int = 2000, seed: int = 0) -> Estimate:
-    """Mean of a 0/1 metric over runs x tasks, stratified-bootstrap interval over runs."""
-    return _estimate(scores, rlm.aggregate_mean, reps, seed)
+    """Mean of a 0/1 metric (each run's rate, averaged over runs), whole-run interval."""
+    return _estimate(scores, run_mean, reps, seed)
+
+
+def degradation(
+    scores: Scores, nominal: Scores, reps: int = 2000, seed: int = 0
+) -> Estimate | None:
+    """Per run, its IQM under ``scores``' condition minus the same run's IQM in nominal,
+    averaged over the runs both have, whole-run bootstrap interval (paired by run: a
+    seed's nominal skill cancels); None when no run is in both."""
+    common = [r for r in scores.runs if r in nominal.runs]
+    if not common:
+        return None
+    fault = dict(zip(scores.runs, run_iqm(scores.values), strict=True))
+    base = dict(zip(nominal.runs, run_iqm(nominal.values), strict=True))
+    with np.errstate(invalid="ignore"):
+        diff = np.array([fault[r] - base[r] for r in common])
+    diff = np.where(np.isnan(diff), math.inf, diff)  # inf - inf: both failed, unknown
+    est = over_runs(diff, reps, seed)
+    return dataclasses.replace(est, episodes=len(common) * len(scores.tasks))
 
 
 def probability_of_improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
@@ -173,17 +250,33 @@ def probability_of_improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> fl
     return float(np.mean(per_task))
 
 
+def run_pairs(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``P[i, j]``: the probability that run ``i`` of ``x`` scores higher than run ``j`` of
+    ``y`` on a random task (ties 1/2); its mean is :func:`probability_of_improvement`."""
+    a, b = x[:, None, :], y[None, :, :]
+    return np.mean((a > b) + 0.5 * (a == b), axis=2)
+
+
 def improvement(
     x: Scores, y: Scores, reps: int = 1000, seed: int = 0, lower_is_better: bool = True
 ) -> Estimate:
     """Probability that method ``x`` improves on ``y`` (a lower score, if
-    ``lower_is_better``) on a random task, with an independent stratified bootstrap over
-    each method's runs."""
+    ``lower_is_better``) on a random task: the mean over run pairs of :func:`run_pairs`
+    (rliable's estimator), with a whole-run bootstrap of each method's runs (rliable's
+    interval estimate over the ``(runs x 1)`` matrices of run indices, expanded by the
+    smaller method's runs)."""
     sign = -1.0 if lower_is_better else 1.0
+    pairs = run_pairs(sign * x.values, sign * y.values)
+
+    def mean_of_pairs(i: np.ndarray, j: np.ndarray) -> float:
+        return float(np.mean(pairs[np.ix_(i[:, 0].astype(int), j[:, 0].astype(int))]))
+
+    index_x = np.arange(len(x.runs), dtype=float)[:, None]
+    index_y = np.arange(len(y.runs), dtype=float)[:, None]
     with _seeded(seed):
         point, interval = rly.get_interval_estimates(
-            {"p": (sign * x.values, sign * y.values)}, probability_of_improvement, reps=reps,
-            confidence_interval_size=CONFIDENCE,
+            {"p": (index_x, index_y)}, mean_of_pairs, reps=reps,
+            confidence_interval_size=expanded_size(min(len(x.runs), len(y.runs))),
         )  # fmt: skip
     low, high = np.ravel(interval["p"])
     return Estimate(float(point["p"]), float(low), float(high), len(x.runs) + len(y.runs))
@@ -205,18 +298,21 @@ def pairwise(
 def profiles(
     methods: dict[str, Scores], taus: np.ndarray, reps: int = 1000, seed: int = 0
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per method, the fraction of episodes with score <= tau at each ``taus`` and its
-    95 % interval (rows low, high), by rliable's performance profile."""
-
-    def below(scores: np.ndarray, tau_list: np.ndarray) -> np.ndarray:
-        return np.mean(scores[..., None] <= np.asarray(tau_list), axis=(0, 1))
-
-    with _seeded(seed):
-        point, interval = rly.create_performance_profile(
-            {m: s.values for m, s in methods.items()}, taus, custom_profile_func=below,
-            reps=reps, confidence_interval_size=CONFIDENCE,
-        )  # fmt: skip
-    return {m: (point[m], interval[m]) for m in methods}
+    """Per method, the fraction of episodes with score <= tau at each ``taus`` (each run's
+    fraction, averaged over runs) and its pointwise 95 % interval over runs (rows low,
+    high): rliable's interval estimate over the ``(runs x taus)`` matrix of run fractions,
+    each tau a stratum of whole runs."""
+    taus = np.asarray(taus, dtype=float)
+    out = {}
+    for method, scores in methods.items():
+        fractions = np.mean(scores.values[..., None] <= taus, axis=1)  # runs x taus
+        with _seeded(seed):
+            point, interval = rly.get_interval_estimates(
+                {"m": fractions}, lambda s: np.mean(s, axis=0), reps=reps,
+                confidence_interval_size=expanded_size(len(scores.runs)),
+            )  # fmt: skip
+        out[method] = (point["m"], interval["m"])
+    return out
 
 
 def curve_band(

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from rliable import library as rly
 from rliable import metrics as rlm
 
 from decentral import statistics as st
@@ -85,11 +86,76 @@ def test_iqm_interval_is_over_runs():
     values = np.array([[1.0, 2.0, 3.0, 4.0], [2.0, 3.0, 4.0, 5.0], [10.0, 11.0, 12.0, 13.0]])
     scores = st.Scores(("1", "2", "3"), tuple((i,) for i in range(4)), values)
     est = st.iqm(scores, reps=300)
-    assert est.value == pytest.approx(rlm.aggregate_iqm(values))
-    assert est.low < est.value < est.high and est.runs == 3 and est.episodes == 12
+    # each run's IQM first (2.5, 3.5, 11.5), then their mean; the interval over 3 runs is
+    # their range (a whole-run bootstrap draws every run 3 times, expanded to its ends)
+    assert est.value == pytest.approx(np.mean([rlm.aggregate_iqm(v) for v in values]))
+    assert (est.low, est.high) == pytest.approx((2.5, 11.5))
+    assert est.runs == 3 and est.episodes == 12
     assert st.iqm(scores, reps=300) == est  # seeded: reproducible
     one = st.iqm(st.Scores(("1",), scores.tasks, values[:1]), reps=100)
     assert one.low == one.value == one.high  # one run: no between-run interval
+
+
+def _seed_dominated(rng, runs, tasks=30, seed_sd=1.0, episode_sd=0.3):
+    """Gaps whose variance is mostly the seed's: ``truth + seed effect + episode noise``,
+    both normal (symmetric: the truth is every run's expected IQM and the pooled IQM)."""
+    return 1.0 + rng.normal(0, seed_sd, (runs, 1)) + rng.normal(0, episode_sd, (runs, tasks))
+
+
+def _old_stratified_iqm(values, reps):
+    """The former estimate: rliable's stratified bootstrap of the pooled IQM over the
+    runs x tasks matrix (runs resampled independently for each task)."""
+    with st._seeded(0):
+        _, interval = rly.get_interval_estimates(
+            {"m": values}, lambda s: np.array([rlm.aggregate_iqm(s)]), reps=reps
+        )
+    return interval["m"][:, 0]
+
+
+def test_the_seed_is_the_unit_of_the_bootstrap():
+    """Setting: 10 seeds x 30 tasks, gap = 1 + N(0, 1) per seed + N(0, 0.3) per episode,
+    200 synthetic data sets, 500 bootstrap draws each. The run-level interval (each run's
+    IQM, whole-run bootstrap, expanded percentile) covers the truth (1.0) in >= 90 % of
+    them; the former per-task stratified bootstrap of the pooled IQM in far fewer (about
+    a third), and over 3 seeds (the issue's setting) still about a quarter."""
+    rng = np.random.default_rng(7)
+    tasks = tuple((t,) for t in range(30))
+    new = old = old_3 = 0
+    trials = 200
+    for i in range(trials):
+        values = _seed_dominated(rng, 10)
+        est = st.iqm(st.Scores(tuple(map(str, range(10))), tasks, values), reps=500, seed=i)
+        new += est.low <= 1.0 <= est.high
+        low, high = _old_stratified_iqm(values, 200)
+        old += low <= 1.0 <= high
+        if i < 50:
+            low, high = _old_stratified_iqm(values[:3], 200)
+            old_3 += low <= 1.0 <= high
+    assert new / trials >= 0.90, new / trials
+    assert old / trials <= 0.5, old / trials
+    assert old_3 / 50 <= 0.5, old_3 / 50
+
+
+def test_few_runs_widen_the_percentile_interval():
+    assert st.expanded_size(1) == st.CONFIDENCE
+    assert st.expanded_size(10) == pytest.approx(0.983, abs=1e-3)
+    assert st.expanded_size(1000) == pytest.approx(0.95, abs=1e-3)
+    assert st.expanded_size(2) < 1
+
+
+def test_degradation_is_paired_by_run():
+    nominal = st.Scores(
+        ("1", "2", "3"), ((0,), (1,)), np.array([[0.1, 0.1], [1.0, 1.0], [5.0, 5.0]])
+    )
+    fault = st.Scores(
+        ("1", "2", "3", "4"),
+        ((0,), (1,)),
+        np.array([[0.3, 0.3], [1.2, 1.2], [5.2, 5.2], [9.0, 9.0]]),
+    )
+    est = st.degradation(fault, nominal, reps=200)
+    assert est.value == pytest.approx(0.2) and est.runs == 3  # run 4 has no nominal
+    assert est.low == pytest.approx(0.2) and est.high == pytest.approx(0.2)  # the seed cancels
+    assert st.degradation(fault, st.Scores(("9",), nominal.tasks, nominal.values[:1])) is None
 
 
 def test_improvement_and_pairwise_complement():
