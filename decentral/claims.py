@@ -4,11 +4,16 @@ A :class:`Claim` is the paper's sentence, the condition it is about and the chec
 make it testable; each :class:`Check` compares an interval (:mod:`decentral.statistics`)
 with a threshold: *supported* when the whole 95 % interval lies on the claimed side,
 *contradicted* when it lies wholly on the other, *not resolved* when it straddles it (or
-when a method has a single run: no interval over runs). A
+when a method has a single run: no interval over runs). Every interval is over runs (the
+seed is the unit: each run aggregated over its episodes, then a whole-run bootstrap). A
 claim is supported when every check is, contradicted when any check is, else not
 resolved. Every sentence of the verdicts is computed from the rows; nothing is typed in.
 
-"Consistently" is read as "in most episodes": a rate above one half.
+"Consistently" is read as "in most episodes": a rate above one half. Under a fault,
+"succeeds" means ending within 3 cm of the optimum (``gap_success``: gap to the optimum
+<= 3 cm): the final distance <= 3 cm is impossible by construction where the optimum
+itself is farther. In nominal, "reach the targets" is the final distance <= 3 cm
+(``success``) in at least 90 % of episodes, the competence criterion.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
+from decentral.metrics import DEFAULT_SUCCESS_TOL
 from decentral.statistics import Estimate, Scores, improvement, rate, score_matrices
 
 SUPPORTED, CONTRADICTED, OPEN = "supported", "contradicted", "not resolved"
@@ -25,7 +31,8 @@ SUPPORTED, CONTRADICTED, OPEN = "supported", "contradicted", "not resolved"
 @dataclasses.dataclass(frozen=True)
 class Check:
     """``kind`` "rate_above"/"rate_below": the rate of the 0/1 ``metric`` of ``method``
-    versus ``threshold``; "improves": P(``method`` has a lower gap than ``other``) > 1/2."""
+    versus ``threshold`` (``gap_success``: the gap to the optimum <= 3 cm); "improves":
+    P(``method`` has a lower gap than ``other``) > 1/2."""
 
     kind: str
     method: str
@@ -43,6 +50,14 @@ class Claim:
 
 #: the paper's claims about its learned controllers, in its words
 PAPER_CLAIMS = (
+    Claim(
+        "In nominal conditions, all three learned methods reach the targets.",
+        "nominal",
+        tuple(
+            Check("rate_above", m, "success", threshold=0.9)
+            for m in ("sarl", "marl-global", "marl-partial")
+        ),
+    ),
     Claim(
         "Under the disabled arm, MARL (global) consistently diverges.",
         "disabled_arm",
@@ -68,9 +83,9 @@ PAPER_CLAIMS = (
         "Under the perturbed start, only MARL (partial) consistently succeeds.",
         "perturbed_start",
         (
-            Check("rate_above", "marl-partial", "success"),
-            Check("rate_below", "sarl", "success"),
-            Check("rate_below", "marl-global", "success"),
+            Check("rate_above", "marl-partial", "gap_success"),
+            Check("rate_below", "sarl", "gap_success"),
+            Check("rate_below", "marl-global", "gap_success"),
         ),
     ),
 )
@@ -115,15 +130,21 @@ def check_claim(
                 f"P({method} has a lower gap than {other}) = {_interval(est)}: {verdict}"
             )
         else:
-            failed = 1.0 if check.metric == "diverged" else 0.0  # a crash never succeeds
-            by = score_matrices(cond, check.metric, failed=failed)
-            scores: Scores = by[claim.condition][method]
+            scores: Scores
+            if check.metric == "gap_success":  # a failed episode's gap is inf: no success
+                gap = gaps[method]
+                scores = dataclasses.replace(gap, values=(gap.values <= DEFAULT_SUCCESS_TOL) * 1.0)
+            else:
+                failed = 1.0 if check.metric == "diverged" else 0.0  # a crash never succeeds
+                by = score_matrices(cond, check.metric, failed=failed)
+                scores = by[claim.condition][method]
             est = rate(scores, reps)
             above = check.kind == "rate_above"
             verdict = _verdict(est, check.threshold, above, len(scores.runs))
             side = ">" if above else "<"
+            what = "gap to the optimum <= 3 cm" if check.metric == "gap_success" else check.metric
             evidence.append(
-                f"{method} {check.metric} in {_interval(est)} of episodes "
+                f"{method} {what} in {_interval(est)} of episodes "
                 f"(runs: {len(scores.runs)}; claim: {side} {_pct(check.threshold)}): {verdict}"
             )
         verdicts.append(verdict.partition(" (")[0])

@@ -22,9 +22,19 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from decentral.claims import check_claims, missing_for_claims
-from decentral.metrics import unknown_optimum
+from decentral.metrics import DEFAULT_SUCCESS_TOL, unknown_optimum
 from decentral.plots import save_figure
-from decentral.statistics import Estimate, Scores, iqm, pairwise, profiles, rate, score_matrices
+from decentral.statistics import (
+    FEW_RUNS,
+    Estimate,
+    Scores,
+    degradation,
+    iqm,
+    pairwise,
+    profiles,
+    rate,
+    score_matrices,
+)
 
 #: gap thresholds of the performance profiles [m]
 TAUS = np.concatenate([[0.0], np.geomspace(0.002, 2.0, 40)])
@@ -51,7 +61,18 @@ def _runs_line(gaps: dict[str, dict[str, Scores]]) -> str:
         f"{m}: {len(r)} runs ({', '.join(r)})" if len(r) > 1 else f"{m}: 1 run"
         for m, r in sorted(runs.items())
     ]
-    return "Runs per method: " + "; ".join(parts) + "."
+    lines = "Runs per method: " + "; ".join(parts) + "."
+    few = [f"{m} ({len(r)})" for m, r in sorted(runs.items()) if 1 < len(r) < FEW_RUNS]
+    if few:
+        lines += (
+            f" **Warning: fewer than {FEW_RUNS} runs** for {', '.join(few)}: an interval over so"
+            " few runs is too narrow (a 95 % bootstrap interval over 3 runs covers the truth"
+            " about 3 times in 4), so read those intervals and verdicts as optimistic."
+        )
+    single = [m for m, r in sorted(runs.items()) if len(r) == 1]
+    if single:
+        lines += f" One run, no interval over runs: {', '.join(single)}."
+    return lines
 
 
 def _cell(est: Estimate, percent: bool = False) -> str:
@@ -80,10 +101,44 @@ def _method_table(
     return lines
 
 
+def _degradation(gaps: dict[str, dict[str, Scores]], reps: int) -> list[str]:
+    """Per method and fault, the run's IQM gap minus the same run's nominal IQM gap."""
+    if "nominal" not in gaps or len(gaps) < 2:
+        return ["no nominal condition beside a fault: no degradation to report", ""]
+    nominal = gaps["nominal"]
+    found = {
+        cond: {
+            m: d
+            for m, s in methods.items()
+            if m in nominal and (d := degradation(s, nominal[m], reps)) is not None
+        }
+        for cond, methods in gaps.items()
+        if cond != "nominal"
+    }
+    conditions = _order(found)
+    methods = sorted({m for c in found.values() for m in c})
+    lines = ["| method | " + " | ".join(conditions) + " |", "|---" * (len(conditions) + 1) + "|"]
+    for method in methods:
+        cells = [_cell(found[c][method]) if method in found[c] else "–" for c in conditions]
+        lines.append(f"| {method} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _gap_success(gaps: dict[str, dict[str, Scores]], reps: int) -> list[str]:
+    tol = DEFAULT_SUCCESS_TOL
+    success = {
+        c: {m: dataclasses.replace(s, values=(s.values <= tol) * 1.0) for m, s in ms.items()}
+        for c, ms in gaps.items()
+    }
+    lines = [f"**success** rate (gap to the optimum <= {100 * tol:.0f} cm), 95 % interval", ""]
+    return [*lines, *_method_table(success, lambda s: rate(s, reps), percent=True), ""]
+
+
 def _rates(rows: Sequence[dict[str, Any]], reps: int) -> list[str]:
     lines = []
     for metric, failed in (("success", 0.0), ("diverged", 1.0)):
-        lines += [f"**{metric}** rate, 95 % interval", ""]
+        name = "reached the target (final distance <= 3 cm)" if metric == "success" else metric
+        lines += [f"**{name}** rate, 95 % interval", ""]
         found = score_matrices(rows, metric, failed=failed)
         lines += [*_method_table(found, lambda s: rate(s, reps), percent=True), ""]
     return lines
@@ -166,15 +221,20 @@ def _claims(rows: Sequence[dict[str, Any]], reps: int) -> list[str]:
 NOTES = (
     "Statistics over runs (rliable): a method's runs are its controller specs NAME@RUN "
     "(e.g. shipped seeds); a task is one episode setting (target and repetition), the same "
-    "for every method. IQM: interquartile mean of the final gap to the optimum over all "
-    "runs x tasks, with a stratified-bootstrap 95 % interval over runs (a method with one "
-    "run has no between-run interval; the cell shows runs x tasks). A failed episode counts "
-    "as an infinite gap. P(improvement): the probability that a random run of the row "
-    "method ends closer to the optimum than one of the column method on a random task "
-    "(ties 1/2), with an independent stratified bootstrap over each method's runs, for "
-    "methods with several runs. Success: final distance <= 3 cm; diverged: the gap grew by "
-    "more than 10 cm (a failed episode counts as diverged, not as a success). Profiles: the "
-    "fraction of episodes with gap <= tau."
+    "for every method. The run is the unit: every number is first aggregated per run "
+    "(over its tasks) and its 95 % interval is a percentile bootstrap over whole runs, never "
+    "over episodes (episodes of one seed are not independent). IQM: the mean over runs of "
+    "each run's interquartile mean of the final gap to the optimum (a method with one run "
+    "has no between-run interval; the cell shows runs x tasks). Degradation: each run's "
+    "IQM gap under the fault minus the same run's in nominal, averaged over runs. A failed "
+    "episode counts as an infinite gap. P(improvement): the probability that a random run "
+    "of the row method ends closer to the optimum than a random run of the column method "
+    "on a random task (ties 1/2), with a whole-run bootstrap of each method's runs, for "
+    "methods with several runs. Success: final gap to the optimum <= 3 cm (under a fault "
+    "the optimum may be farther than 3 cm from the target); reached the target: final "
+    "distance <= 3 cm; diverged: the gap grew by more than 10 cm (a failed episode counts "
+    "as diverged, never as a success). Profiles: the fraction of episodes with gap <= tau "
+    "(each run's, averaged over runs)."
 )
 
 
@@ -198,7 +258,9 @@ def runs_section(rows: Sequence[dict[str, Any]], folder: Path, reps: int = 1000)
         "### IQM of the gap to the optimum [m], 95 % interval",
         "",
     ]
-    md += [*table, "", "### Success and divergence", "", *_rates(rows, reps)]
+    md += [*table, "", "### Degradation relative to nominal: IQM gap minus nominal [m]", ""]
+    md += _degradation(gaps, reps)
+    md += ["### Success and divergence", "", *_gap_success(gaps, reps), *_rates(rows, reps)]
     md += ["### Probability of improvement", ""]
     md += pair_lines or ["fewer than two methods with several runs: no pairwise table", ""]
     md += ["### Ranking the intervals support", ""]

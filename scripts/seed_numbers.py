@@ -1,6 +1,8 @@
 """The closing-note figures of a results folder, computed from its episodes: per method
-(runs pooled) nominal success, the IQM gap under each fault, and P(marl-partial has a lower
-gap than sarl / marl-global) per fault, each with its 95 % stratified-bootstrap interval.
+nominal success (final distance <= 3 cm), the IQM gap under each fault, its degradation
+from nominal and the success there (gap to the optimum <= 3 cm), and P(marl-partial has a
+lower gap than sarl / marl-global) per fault, each aggregated per run with its 95 %
+whole-run bootstrap interval (:mod:`decentral.statistics`).
 
     python scripts/seed_numbers.py results/paper [--suffix=-paper-reward]
 """
@@ -8,9 +10,11 @@ gap than sarl / marl-global) per fault, each with its 95 % stratified-bootstrap 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
+from decentral.metrics import DEFAULT_SUCCESS_TOL
 from decentral.results import load_rows
-from decentral.statistics import improvement, iqm, rate, score_matrices
+from decentral.statistics import degradation, improvement, iqm, rate, score_matrices
 
 METHODS = ("sarl", "marl-global", "marl-partial")
 FAULTS = ("disabled_arm", "perturbed_start")
@@ -33,8 +37,11 @@ def main() -> None:
               f"nominal IQM gap {iqm(gaps['nominal'][m])} m")  # fmt: skip
         for fault in FAULTS:
             if m in gaps.get(fault, {}):
-                print(f"  {fault}: IQM gap {iqm(gaps[fault][m])} m, "
-                      f"success {pct(rate(success[fault][m]))}")  # fmt: skip
+                g = gaps[fault][m]
+                hit = dataclasses.replace(g, values=(g.values <= DEFAULT_SUCCESS_TOL) * 1.0)
+                print(f"  {fault}: IQM gap {iqm(g)} m, "
+                      f"degradation {degradation(g, gaps['nominal'][m])} m, "
+                      f"success (gap <= 3 cm) {pct(rate(hit))}")  # fmt: skip
     partial = "marl-partial" + args.suffix
     for fault in FAULTS:
         for other in (n for n in names if n != partial):

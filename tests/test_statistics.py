@@ -193,11 +193,11 @@ PAPER_LIKE = {
 
 
 def _claims_rows(gap_of, diverges):
-    def success(m, c, r, t):
-        return m == "marl-partial"
+    def success(m, c, r, t):  # the final distance <= 3 cm: everyone in nominal
+        return m == "marl-partial" or c == "nominal"
 
     return _rows(
-        gap_of, ("disabled_arm", "perturbed_start"), runs=("1", "2", "3", "4"),
+        gap_of, ("nominal", "disabled_arm", "perturbed_start"), runs=("1", "2", "3", "4"),
         diverged=lambda m, c, r, t: diverges(m), success=success,
     )  # fmt: skip
 
@@ -205,13 +205,44 @@ def _claims_rows(gap_of, diverges):
 def test_the_papers_claims_are_judged_from_the_data():
     rows = _claims_rows(PAPER_LIKE, lambda m: m == "marl-global")
     verdicts = check_claims(rows, reps=200)[""]
-    assert [v["verdict"] for v in verdicts] == [SUPPORTED] * 4, verdicts
+    assert [v["verdict"] for v in verdicts] == [SUPPORTED] * 5, verdicts
+    assert verdicts[0]["claim"].startswith("In nominal conditions, all three learned methods")
     # the opposite data: sarl diverges and is worst, marl-global is stable
     flipped = {"sarl": PAPER_LIKE["marl-global"], "marl-global": PAPER_LIKE["sarl"],
                "marl-partial": PAPER_LIKE["marl-partial"]}  # fmt: skip
     verdicts = check_claims(_claims_rows(flipped, lambda m: m == "sarl"), reps=200)[""]
-    assert [v["verdict"] for v in verdicts[:2]] == [CONTRADICTED, CONTRADICTED]
-    assert "marl-global diverged in 0 %" in verdicts[0]["evidence"][0]
+    assert [v["verdict"] for v in verdicts[1:3]] == [CONTRADICTED, CONTRADICTED]
+    assert "marl-global diverged in 0 %" in verdicts[1]["evidence"][0]
+
+
+def test_success_under_a_fault_is_the_gap_to_the_optimum():
+    """The final distance <= 3 cm never holds under the fault here (the optimum is
+    farther), but marl-partial ends within 3 cm of the optimum: "only MARL (partial)
+    consistently succeeds" is judged on the gap, and so is supported."""
+    rows = _claims_rows(PAPER_LIKE, lambda m: m == "marl-global")
+    for row in rows:
+        if row["condition"] == "perturbed_start":
+            row["metrics"]["success"] = False
+    verdict = check_claims(rows, reps=200)[""][4]
+    assert (
+        verdict["claim"].startswith("Under the perturbed start") and verdict["verdict"] == SUPPORTED
+    )
+    assert "marl-partial gap to the optimum <= 3 cm in 100 %" in verdict["evidence"][0]
+
+
+def test_the_nominal_claim_needs_every_method_competent():
+    rows = _claims_rows(PAPER_LIKE, lambda m: m == "marl-global")
+    for row in rows:  # sarl reaches the target in half its nominal episodes
+        if row["controller"].startswith("sarl@") and row["condition"] == "nominal":
+            row["metrics"]["success"] = row["repetition"] == 0
+    nominal = check_claims(rows, reps=200)[""][0]
+    assert nominal["verdict"] == CONTRADICTED
+    assert "sarl success in 50 % [50 %, 50 %]" in nominal["evidence"][0]
+    # one sarl seed competent, three not at all: the seed-level interval straddles 90 %
+    for row in rows:
+        if row["controller"].startswith("sarl@") and row["condition"] == "nominal":
+            row["metrics"]["success"] = row["controller"] == "sarl@1"
+    assert check_claims(rows, reps=200)[""][0]["verdict"] == OPEN
 
 
 def test_a_claim_the_intervals_do_not_settle_is_not_resolved():
@@ -219,11 +250,11 @@ def test_a_claim_the_intervals_do_not_settle_is_not_resolved():
     for row in half:  # marl-global diverges in 2 of its 4 runs
         if row["controller"] in ("marl-global@1", "marl-global@2"):
             row["metrics"]["diverged"] = True
-    assert check_claims(half, reps=200)[""][0]["verdict"] == OPEN
+    assert check_claims(half, reps=200)[""][1]["verdict"] == OPEN
     single = [r for r in _claims_rows(PAPER_LIKE, lambda m: m == "marl-global")
               if r["controller"].endswith("@1")]  # fmt: skip
     verdicts = check_claims(single, reps=100)[""]
-    assert [v["verdict"] for v in verdicts] == [OPEN] * 4  # one run: no interval over runs
+    assert [v["verdict"] for v in verdicts] == [OPEN] * 5  # one run: no interval over runs
     assert "one run: no interval over runs" in verdicts[0]["evidence"][0]
 
 
@@ -240,7 +271,11 @@ def test_report_section_has_iqm_pairs_profiles_and_claims(tmp_path):
     section = runs_section(rows, tmp_path, reps=100)
     md = "\n".join(section.markdown)
     assert "| marl-partial | " in md and "(4×6)" in md and "(1 run × 6)" in md
-    assert "**success** rate" in md and "**diverged** rate" in md
+    assert "**success** rate (gap to the optimum <= 3 cm)" in md and "**diverged** rate" in md
+    assert "**reached the target (final distance <= 3 cm)** rate" in md
+    assert "### Degradation relative to nominal" in md
+    assert "**Warning: fewer than 5 runs** for marl-global (4), marl-partial (4), sarl (4)" in md
+    assert "One run, no interval over runs: ikpi-centralized." in md
     assert "P(row has a lower gap than column)" in md
     assert "marl-partial < marl-global" in md and "marl-partial < sarl" in md
     assert (
@@ -262,7 +297,8 @@ def test_the_report_names_exactly_the_methods_the_claims_lack(tmp_path):
     assert said in md and "marl-partial," not in md and "sarl," not in md
     only_arm = [r for r in partial if r["condition"] == "disabled_arm" or "sarl" in r["controller"]]
     assert missing_for_claims(only_arm) == (
-        "The rows have no marl-global and no marl-partial under perturbed_start: the paper's "
+        "The rows have no marl-global and no marl-partial under nominal or perturbed_start: the "
+        "paper's "
         "claims that name them are not checked."
     )
     assert missing_for_claims([r for r in rows if "marl-partial" in r["controller"]]) == (
@@ -273,4 +309,6 @@ def test_the_report_names_exactly_the_methods_the_claims_lack(tmp_path):
     arm = [r for r in rows if r["condition"] == "disabled_arm"]
     md = "\n".join(runs_section(arm, tmp_path, reps=50).markdown)
     assert "Under the disabled arm, MARL (partial) does best." in md
-    assert "The rows have no marl-global, marl-partial or sarl under perturbed_start" in md
+    assert (
+        "The rows have no marl-global, marl-partial or sarl under nominal or perturbed_start" in md
+    )
