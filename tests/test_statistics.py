@@ -114,10 +114,10 @@ def _old_stratified_iqm(values, reps):
 
 def test_the_seed_is_the_unit_of_the_bootstrap():
     """Setting: 10 seeds x 30 tasks, gap = 1 + N(0, 1) per seed + N(0, 0.3) per episode,
-    200 synthetic data sets, 500 bootstrap draws each. The run-level interval (each run's
-    IQM, whole-run bootstrap, expanded percentile) covers the truth (1.0) in >= 90 % of
-    them; the former per-task stratified bootstrap of the pooled IQM in far fewer (about
-    a third), and over 3 seeds (the issue's setting) still about a quarter."""
+    200 synthetic data sets (seeded), 500 bootstrap draws each. The run-level interval
+    (each run's IQM, whole-run bootstrap, expanded percentile) covers the truth (1.0) in
+    91.5 % of them; the former per-task stratified bootstrap of the pooled IQM in 30 %,
+    and over 3 seeds (the issue's setting; 50 data sets) in 42 %."""
     rng = np.random.default_rng(7)
     tasks = tuple((t,) for t in range(30))
     new = old = old_3 = 0
