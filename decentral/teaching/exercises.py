@@ -21,7 +21,7 @@ from decentral.teaching.robot_exercises import (
     check_optimum_depends,
     check_separated_settings,
 )
-from decentral.teaching.verdict import Verdict, close, hinted, number
+from decentral.teaching.verdict import Verdict, close, compare_choices, hinted, number
 
 __all__ = [
     "EXERCISE_GAIN",
@@ -153,16 +153,15 @@ def check_prop1_shipped(failed: Iterable[str]) -> Verdict:
         return Verdict(
             False, f"unknown choices {sorted(unknown)}; pick from {list(_PROP1_CHOICES)}"
         )
-    truth = {"parameters", "ppo"}
-    if chosen == truth:
-        return Verdict(True, "those are the hypotheses the shipped pair does not meet")
-    wrong = sorted(chosen - truth)
-    if wrong:
-        return Verdict(False, f"{wrong[0]} holds for the shipped pair: {_PROP1_CHOICES[wrong[0]]}")
-    return Verdict(
-        False,
-        f"{len(truth - chosen)} more hypothesis fails: compare the training "
-        "algorithm and the networks' layout with the proposition's statement",
+    return compare_choices(
+        chosen,
+        {"parameters", "ppo"},
+        "those are the hypotheses the shipped pair does not meet",
+        lambda wrong: f"{wrong} holds for the shipped pair: {_PROP1_CHOICES[wrong]}",
+        lambda missing: (
+            f"{missing} more hypothesis fails: compare the training "
+            "algorithm and the networks' layout with the proposition's statement"
+        ),
     )
 
 
@@ -248,20 +247,18 @@ def check_theorem1_scope(covered: Iterable[str]) -> Verdict:
     chosen = {str(c).strip().lower() for c in covered}
     if not chosen <= set(_SCOPE):
         return Verdict(False, f"pick from {sorted(_SCOPE)}")
-    truth = {k for k, (ok, _) in _SCOPE.items() if ok}
-    if chosen == truth:
-        return Verdict(True, "those are the situations the statement covers")
-    extra = sorted(chosen - truth)
-    if extra:
-        return Verdict(
-            False,
-            f"({extra[0]}) {_SCOPE[extra[0]][1]}: is that what (s,a) vs "
-            "(s',a') with the same dynamics and rewards describes?",
-        )
-    return Verdict(
-        False,
-        "the statement compares two initial (state, action) pairs; look "
-        "again at which choices are of that form",
+    return compare_choices(
+        chosen,
+        {k for k, (ok, _) in _SCOPE.items() if ok},
+        "those are the situations the statement covers",
+        lambda extra: (
+            f"({extra}) {_SCOPE[extra][1]}: is that what (s,a) vs "
+            "(s',a') with the same dynamics and rewards describes?"
+        ),
+        lambda _missing: (
+            "the statement compares two initial (state, action) pairs; look "
+            "again at which choices are of that form"
+        ),
     )
 
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from decentral.teaching.verdict import Verdict, close, hinted, number
+from decentral.teaching.verdict import Verdict, close, compare_choices, hinted, number
 
 __all__ = [
     "OPTIMUM_CHANGES",
@@ -111,20 +111,17 @@ def check_optimum_depends(changes: Iterable[str]) -> Verdict:
         return Verdict(
             False, f"unknown changes {sorted(unknown)}; pick from {list(OPTIMUM_CHANGES)}"
         )
-    truth = {c for c in OPTIMUM_CHANGES if _changed_optimum(c)}
-    if chosen == truth:
-        return Verdict(True, "those are the changes that move the optimum")
-    extra = sorted(chosen - truth)
-    if extra:
-        return Verdict(
-            False,
-            f"{OPTIMUM_CHANGES[extra[0]]} leaves the optimum as it was: can the base make "
-            "up for it?",
-        )
-    return Verdict(
-        False,
-        f"{len(truth - chosen)} more change moves the optimum: what sets the frozen hand's "
-        "height, and the height it must reach?",
+    return compare_choices(
+        chosen,
+        {c for c in OPTIMUM_CHANGES if _changed_optimum(c)},
+        "those are the changes that move the optimum",
+        lambda extra: (
+            f"{OPTIMUM_CHANGES[extra]} leaves the optimum as it was: can the base make up for it?"
+        ),
+        lambda missing: (
+            f"{missing} more change moves the optimum: what sets the frozen "
+            "hand's height, and the height it must reach?"
+        ),
     )
 
 
@@ -181,16 +178,17 @@ def check_separated_settings(final: Any, pairs: Iterable[Iterable[Any]]) -> Verd
         for b, (lo_b, hi_b) in rows.items()
         if a < b and (hi_a < lo_b or hi_b < lo_a)
     }
-    if chosen == truth:
-        return Verdict(True, "exactly those intervals are disjoint")
-    extra = sorted(chosen - truth, key=sorted)
-    if extra:
-        a, b = sorted(extra[0])
-        return Verdict(
-            False,
-            f"the intervals of {a} and {b} overlap: compare each one's low with the other's high",
-        )
-    return Verdict(False, f"{len(truth - chosen)} more pair has disjoint intervals")
+    return compare_choices(
+        chosen,
+        truth,
+        "exactly those intervals are disjoint",
+        lambda extra: (
+            "the intervals of {} and {} overlap: compare each one's low with the "
+            "other's high".format(*sorted(extra))
+        ),
+        lambda missing: f"{missing} more pair has disjoint intervals",
+        key=sorted,
+    )
 
 
 def check_ladder_signals(rung: str, agent: str, added: Iterable[str]) -> Verdict:
@@ -201,15 +199,17 @@ def check_ladder_signals(rung: str, agent: str, added: Iterable[str]) -> Verdict
     seen = set(get_observation_set(rung).of(agent))
     local = set(get_observation_set("local").of(agent))
     chosen = {str(s).strip() for s in added}
-    truth = seen - local
-    if chosen == truth:
-        return Verdict(True, f"that is what {rung!r} adds for the {agent}")
-    extra = sorted(chosen - truth)
-    if extra and extra[0] in local:
-        return Verdict(False, f"{extra[0]} is in the {agent}'s local set already")
-    if extra:
-        return Verdict(False, f"the {agent} does not see {extra[0]} on {rung!r}")
-    return Verdict(False, f"{len(truth - chosen)} more signal is added: print both sets")
+    return compare_choices(
+        chosen,
+        seen - local,
+        f"that is what {rung!r} adds for the {agent}",
+        lambda extra: (
+            f"{extra} is in the {agent}'s local set already"
+            if extra in local
+            else f"the {agent} does not see {extra} on {rung!r}"
+        ),
+        lambda missing: f"{missing} more signal is added: print both sets",
+    )
 
 
 def check_gap_ratio(final: Any, condition: str, value: float) -> Verdict:

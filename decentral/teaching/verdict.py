@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Verdict", "close", "hinted", "number"]
+__all__ = ["Verdict", "close", "compare_choices", "hinted", "number"]
 
 
 @dataclass(frozen=True)
@@ -49,3 +49,21 @@ def hinted(
         if close(value, other, rel):
             return Verdict(False, why)
     return Verdict(False, default)
+
+
+def compare_choices(
+    chosen: set[Any],
+    truth: set[Any],
+    right: str,
+    why_extra: Callable[[Any], str],
+    why_missing: Callable[[int], str],
+    key: Callable[[Any], Any] | None = None,
+) -> Verdict:
+    """Right if ``chosen`` is ``truth``; else why the first wrong choice (in ``key`` order)
+    is wrong, or, if none is, a hint given how many right choices are still missing."""
+    if chosen == truth:
+        return Verdict(True, right)
+    extra = sorted(chosen - truth, key=key)
+    if extra:
+        return Verdict(False, why_extra(extra[0]))
+    return Verdict(False, why_missing(len(truth - chosen)))
