@@ -715,7 +715,8 @@ def bench_regenerate(
     from decentral import shipped
     from decentral.errors import UnknownNameError
 
-    known = shipped.names()
+    plugins = shipped.plugin_results()
+    known = [*shipped.TABLES, *plugins]
     chosen = _names(only) or known
     for name in chosen:
         if name not in known:
@@ -729,7 +730,6 @@ def bench_regenerate(
             f"{shipped.DATA_DIR} does not exist: the shipped results live in a source "
             "checkout (git clone, then pip install -e .)"
         )
-    plugins = shipped.plugin_results()
     failed = False
     for name in chosen:
         if check or name in plugins:

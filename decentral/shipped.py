@@ -321,10 +321,6 @@ def plugin_results() -> dict[str, Shipped]:
     return found
 
 
-def names() -> list[str]:
-    return [*TABLES, *plugin_results()]
-
-
 def regenerate_table(
     table: SweepTable,
     results: Path,
@@ -344,6 +340,6 @@ def regenerate_table(
 
 __all__ = [
     "DATA_DIR", "TABLES", "Shipped", "Sweep", "SweepTable", "build_table", "check_table",
-    "episode_frame", "inputs", "names", "plugin_results",
+    "episode_frame", "inputs", "plugin_results",
     "regenerate_table", "write_table",
 ]  # fmt: skip
