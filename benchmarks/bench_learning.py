@@ -1,7 +1,8 @@
 """Wall-clock time on this CPU until each learned policy reaches nominal success in MuJoCo.
 
 For each method (sarl, marl-global, marl-partial) train from scratch with
-:func:`decentral.learned.train.train`, evaluating in MuJoCo every ``--eval-every`` steps on
+:func:`decentral.learned.algorithms.train.train`,
+evaluating in MuJoCo every ``--eval-every`` steps on
 p1, p2, p3 and random targets (20 s episodes); success = median final distance <= 3 cm.
 Prints the training time (MuJoCo evaluations excluded) and steps at first success, then the
 policy's final distances (40 s episodes) under nominal, disabled_arm and perturbed_start,
@@ -18,11 +19,11 @@ import argparse
 import tempfile
 import time
 
-from decentral.learned import policy
-from decentral.learned.evaluate import evaluate
-from decentral.learned.ppo import ALGOS
-from decentral.learned.train import train
-from decentral.world import DEFAULT_DURATION
+from decentral.episode.world import DEFAULT_DURATION
+from decentral.learned.algorithms.ppo import ALGOS
+from decentral.learned.algorithms.train import train
+from decentral.learned.policy.controller import controller as policy
+from decentral.learned.policy.evaluate import evaluate
 
 CONDITIONS = ("nominal", "disabled_arm", "perturbed_start")
 FACTORIES = {

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 import decentral as dc
-from decentral.scenario import parse_scenario
+from decentral.experiments.scenario import parse_scenario
 
 CONTROLLERS = ["ikpi-centralized", "ikpi-decentralized"]
 

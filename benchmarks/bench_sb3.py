@@ -3,12 +3,13 @@
 Side by side on the same task: SB3's PPO (its own defaults, ``MlpPolicy``, one env) trains on
 the Gymnasium env ``decentral/Reach-v0`` (MuJoCo, global observation, 9 normalised actions).
 Every ``--eval-every`` environment steps a callback wraps the current SB3 policy as a
-:class:`decentral.interface.Controller` (agents ``("base", "arm")``, observation set
+:class:`decentral.control.interface.Controller` (agents ``("base", "arm")``, observation set
 ``"global"``, deterministic action, same action scaling as the env) and evaluates it with the
-protocol our trainer's policies are evaluated with (:func:`decentral.learned.evaluate.evaluate`:
-:func:`decentral.runner.run_episode` on p1, p2, p3 and the same three random targets, 20 s
+protocol our trainer's policies are evaluated with
+(:func:`decentral.learned.policy.evaluate.evaluate`:
+:func:`decentral.episode.runner.run_episode` on p1, p2, p3 and the same three random targets, 20 s
 episodes, nominal); success = median final distance <= 3 cm. Evaluation time is not counted
-as training time (as in :func:`decentral.learned.train.train`).
+as training time (as in :func:`decentral.learned.algorithms.train.train`).
 
 The budget is our trainer's wall time: the shipped ``sarl`` checkpoint's time to first
 success (``sarl.json``), else its training wall time (``sarl.pt``), else ``--budget-s``
@@ -61,13 +62,13 @@ except ImportError:
 import gymnasium
 import torch
 
+from decentral.control.interface import Controller, Team
+from decentral.control.observability import get_observation_set
+from decentral.episode.metrics import DEFAULT_SUCCESS_TOL
+from decentral.episode.runner import run_episode
 from decentral.errors import SimulationError
-from decentral.interface import Controller, Team
 from decentral.learned import ENV_ID
-from decentral.learned.evaluate import eval_targets
-from decentral.metrics import DEFAULT_SUCCESS_TOL
-from decentral.observability import get_observation_set
-from decentral.runner import run_episode
+from decentral.learned.policy.evaluate import eval_targets
 
 DEFAULT_BUDGET_S = 600.0
 QUICK_BUDGET_S = 60.0
@@ -122,8 +123,8 @@ class SB3Controller(Controller):
 
 
 def mujoco_eval(controller, targets: dict[str, np.ndarray]) -> dict:
-    """The protocol of :func:`decentral.learned.evaluate.evaluate` (nominal, 20 s, seed 0),
-    spelled out with :func:`decentral.runner.run_episode` so failed episodes say why."""
+    """The protocol of :func:`decentral.learned.policy.evaluate.evaluate` (nominal, 20 s, seed 0),
+    spelled out with :func:`decentral.episode.runner.run_episode` so failed episodes say why."""
     team = Team([controller])
     finals: dict[str, float] = {}
     failures: list[str] = []
@@ -202,7 +203,7 @@ class EvalBudgetCallback(BaseCallback):
 
 def shipped_reference(name: str = "sarl") -> dict:
     """Our trainer's figures from the shipped checkpoint (empty if none is shipped)."""
-    from decentral.learned.checkpoint import CHECKPOINT_DIR, load_checkpoint
+    from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, load_checkpoint
 
     ref: dict = {}
     meta = CHECKPOINT_DIR / f"{name}.json"
@@ -327,7 +328,7 @@ def main() -> int:
         ours_label = f"our trainer's {at}"
         print(f"ours at the budget (last evaluation by then): median final distance {at}")
     if "checkpoint" in ref:
-        from decentral.learned.policy import sarl
+        from decentral.learned.policy.controller import sarl
 
         shipped = mujoco_eval(sarl(ref["checkpoint"]), targets)["median_final_distance"]
         if ours is None:

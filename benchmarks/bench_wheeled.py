@@ -5,7 +5,7 @@
     python benchmarks/bench_wheeled.py --skid          # also the skid-steer measurements
 
 Each world runs zero-command episodes (nominal condition, target p1) through the whole
-pipeline (:class:`decentral.world.World`: faults, limits, simulator, observations) and is
+pipeline (:class:`decentral.episode.world.World`: faults, limits, simulator, observations) and is
 timed on its control steps; the best of ``--repeats`` counts (the machine may be shared).
 It prints one JSON object: control steps per second of each world, their ratio
 (wheeled / kinematic) and the physics steps per control step.
@@ -25,10 +25,10 @@ import time
 
 import numpy as np
 
+from decentral.episode.world import World
 from decentral.robot import spec
 from decentral.simulators import wheeled
-from decentral.targets import TARGETS
-from decentral.world import World
+from decentral.task.targets import TARGETS
 
 TURNS = [(v, w) for v in (0.0, 0.3, 0.6) for w in (0.3, 0.7, 1.2, 2.0)]
 

@@ -19,10 +19,10 @@ def ikpi_overhead(steps: int = 400) -> dict[str, float]:
     import mink
     import numpy as np
 
+    from decentral.control.interface import Task
+    from decentral.control.observability import Observation, get_observation_set
     from decentral.controllers.ikpi import SOLVER, CentralizedIKPI
-    from decentral.interface import Task
-    from decentral.observability import Observation, get_observation_set
-    from decentral.world import World
+    from decentral.episode.world import World
 
     world = World("nominal")
     controller = CentralizedIKPI()

@@ -53,7 +53,7 @@ def hidden_targets() -> dict[str, tuple[float, float, float]]:
 
 
 def _scenario() -> Any:
-    from decentral.scenario import parse_scenario
+    from decentral.experiments.scenario import parse_scenario
 
     targets = "\n".join(f"{k} = [{x}, {y}, {z}]" for k, (x, y, z) in hidden_targets().items())
     conditions = ", ".join(f'"{c}"' for c in CONDITIONS)

@@ -38,13 +38,13 @@ import mujoco
 import numpy as np
 import qpsolvers
 
+from decentral.control.interface import Controller, Task
+from decentral.control.observability import Observation
 from decentral.controllers.pi import CartesianPI
-from decentral.interface import Controller, Task
-from decentral.observability import Observation
+from decentral.episode.world import DEFAULT_CONTROL_DT
 from decentral.registry import drives
 from decentral.robot import LIMITS, Kinematics, spec
 from decentral.robot import mujoco_model as mjm
-from decentral.world import DEFAULT_CONTROL_DT
 
 SOLVER = "daqp"
 

@@ -11,9 +11,20 @@ folder shadows the installed package), :mod:`decentral._source_tree` maps them t
 """
 
 import decentral._source_tree  # noqa: F401  (first: maps the plug-in folders)
-from decentral.agents import AGENT_NAMES, AGENTS, Agent
 from decentral.api import load_results, resolve_controllers, run, sweep
-from decentral.conditions import CONDITIONS, Condition, get_condition, register_condition
+from decentral.control.agents import AGENT_NAMES, AGENTS, Agent
+from decentral.control.interface import Controller, Task, Team
+from decentral.control.observability import (
+    OBSERVATION_SETS,
+    SIGNALS,
+    Observation,
+    ObservationSet,
+    get_observation_set,
+    register_observation_set,
+)
+from decentral.episode.metrics import summarize
+from decentral.episode.runner import EpisodeResult, run_episode
+from decentral.episode.world import World
 from decentral.errors import (
     CheckpointError,
     ConfigError,
@@ -25,21 +36,10 @@ from decentral.errors import (
     SimulationError,
     UnknownNameError,
 )
-from decentral.interface import Controller, Task, Team
-from decentral.metrics import summarize
-from decentral.observability import (
-    OBSERVATION_SETS,
-    SIGNALS,
-    Observation,
-    ObservationSet,
-    get_observation_set,
-    register_observation_set,
-)
+from decentral.experiments.scenario import Scenario, load_scenario
+from decentral.faults.conditions import CONDITIONS, Condition, get_condition, register_condition
 from decentral.registry import available_controllers, build_team
-from decentral.runner import EpisodeResult, run_episode
-from decentral.scenario import Scenario, load_scenario
-from decentral.targets import TARGETS
-from decentral.world import World
+from decentral.task.targets import TARGETS
 
 __version__ = "0.1.0"
 

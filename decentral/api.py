@@ -16,11 +16,16 @@ from typing import Any
 
 import numpy as np
 
-from decentral.agents import AGENT_NAMES
-from decentral.conditions import get_condition
+from decentral.control.agents import AGENT_NAMES
+from decentral.control.interface import Team, controller_label
+from decentral.episode.metrics import summarize
+from decentral.episode.runner import EpisodeResult, run_episode
 from decentral.errors import ConfigError
-from decentral.interface import Team, controller_label
-from decentral.metrics import summarize
+from decentral.experiments.results import has_episodes, load_frame
+from decentral.experiments.scenario import EpisodeSpec, Scenario, check_dynamics, load_scenario
+from decentral.experiments.sweep import Progress, SweepRows, run_sweep
+from decentral.faults.conditions import get_condition
+from decentral.faults.timed import check_windows
 from decentral.registry import (
     available_controllers,
     build_team,
@@ -29,13 +34,8 @@ from decentral.registry import (
     declared_runs,
     variant_of,
 )
-from decentral.results import has_episodes, load_frame
-from decentral.runner import EpisodeResult, run_episode
-from decentral.scenario import EpisodeSpec, Scenario, check_dynamics, load_scenario
-from decentral.sweep import Progress, SweepRows, run_sweep
-from decentral.targets import floor_warning, parse_target
-from decentral.task import CONTROL_DT, EPISODE_DURATION
-from decentral.timed_faults import check_windows
+from decentral.task.reach import CONTROL_DT, EPISODE_DURATION
+from decentral.task.targets import floor_warning, parse_target
 
 
 def as_team(controller: Any, **params: Any) -> Team:

@@ -10,13 +10,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from decentral.agents import AGENTS
-from decentral.interface import Controller, Team
+from decentral.control.agents import AGENTS
+from decentral.control.interface import Controller, Team
+from decentral.episode.runner import run_episode
+from decentral.episode.world import World
 from decentral.registry import available_controllers, split_run
 from decentral.robot.mujoco_model import PHYSICS_DT, build_model, set_configuration
 from decentral.robot.spec import ARM_HOME
-from decentral.runner import run_episode
-from decentral.world import World
 
 
 class _Hold(Controller):
@@ -72,8 +72,8 @@ def sweep_speedup(
     import tempfile
 
     from decentral.api import resolve_controllers
-    from decentral.scenario import load_scenario
-    from decentral.sweep import run_sweep
+    from decentral.experiments.scenario import load_scenario
+    from decentral.experiments.sweep import run_sweep
 
     scenario = dataclasses.replace(
         load_scenario("paper"), repetitions=repetitions, duration=duration
@@ -125,7 +125,7 @@ def _warm_worker(pause: float) -> int:
     worker busy so that every worker of the pool gets one."""
     import os
 
-    import decentral.jobs  # noqa: F401
+    import decentral.experiments.jobs  # noqa: F401
 
     _floor_model()
     time.sleep(pause)
@@ -216,8 +216,8 @@ def protocol_floor(
     import tempfile
 
     from decentral.api import plan_sweep
-    from decentral.backends.local import run_on_pool, spawn_pool, submit_all
-    from decentral.results import open_results, write_episode
+    from decentral.experiments.backends.local import run_on_pool, spawn_pool, submit_all
+    from decentral.experiments.results import open_results, write_episode
 
     plan = plan_sweep(scenario or ("quick" if quick else "paper"), controllers, None, None,
                       repetitions)  # fmt: skip

@@ -17,7 +17,7 @@ spec before it starts); :func:`split_controllers` reads a list of specs, per-age
 among them (``"ikpi-centralized;base=ikpi-base,arm=ikpi-arm"``).
 
 An entry point may name a class or a factory; either returns a controller, or a list of
-controllers that the core composes into a :class:`~decentral.interface.Team`. What it
+controllers that the core composes into a :class:`~decentral.control.interface.Team`. What it
 drives is read without building it: a class's ``agents`` attribute, or the agents a
 factory declares with :func:`drives`; one that declares nothing counts as driving every
 agent.
@@ -35,9 +35,9 @@ from collections.abc import Callable, Iterable, Sequence
 from importlib.metadata import entry_points
 from typing import Any, TypeVar
 
-from decentral.agents import AGENT_NAMES
+from decentral.control.agents import AGENT_NAMES
+from decentral.control.interface import Team, controller_label
 from decentral.errors import ConfigError, UnknownNameError
-from decentral.interface import Team, controller_label
 from decentral.loader import load_attribute
 
 GROUP = "decentral.controllers"

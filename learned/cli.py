@@ -61,11 +61,11 @@ def train(
 
     On the same machine, the same seed gives bit-identical weights.
     On another machine, it gives a statistically equivalent policy: the weights may differ."""
-    from decentral.learned.checkpoint import shipped_path
-    from decentral.learned.seeds import parse_seeds, train_seeds
-    from decentral.learned.train import train as run_training
-    from decentral.storage import prepare_output_dir
-    from decentral.task import RewardConfig
+    from decentral.experiments.storage import prepare_output_dir
+    from decentral.learned.algorithms.seeds import parse_seeds, train_seeds
+    from decentral.learned.algorithms.train import train as run_training
+    from decentral.learned.policy.checkpoint import shipped_path
+    from decentral.task.reach import RewardConfig
 
     rewards = {"tuned": None, "paper": "paper-reward"}
     if reward not in rewards:
@@ -128,8 +128,8 @@ def observability(
 ) -> None:
     """How much must each agent see? Train every observation setting over seeds, then
     print the final-performance table; curves (CSV, PNG) and provenance go to OUT/TASK/."""
-    from decentral.learned import obs_results
-    from decentral.learned.obs_sweep import run_sweep
+    from decentral.studies.observability import results as obs_results
+    from decentral.studies.observability.sweep import run_sweep
 
     def say(text: str) -> None:
         console.print(text, highlight=False, markup=False, soft_wrap=True)

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from decentral.shipped import TOLERANCE, Shipped
+from decentral.experiments.shipped import TOLERANCE, Shipped
 
 #: (family folder, methods) per shipped set; the family None is the main one
 FAMILIES: dict[str, tuple[str | None, tuple[str, ...]]] = {
@@ -36,9 +36,9 @@ def _controller_name(algo: str, family: str | None) -> str:
 def check_seed(algo: str, seed: int, family: str | None = None) -> list[str]:
     """What differs between a shipped seed's recorded evaluation of its kept snapshot and
     the same evaluation today (empty: none)."""
-    from decentral.learned import policy
-    from decentral.learned.checkpoint import shipped_path
-    from decentral.learned.evaluate import eval_targets, evaluate
+    from decentral.learned.policy.checkpoint import shipped_path
+    from decentral.learned.policy.controller import controller as policy
+    from decentral.learned.policy.evaluate import eval_targets, evaluate
 
     record = json.loads(shipped_path(algo, seed, family, ".json").read_text())
     name = f"{_controller_name(algo, family)}@{seed}"
@@ -59,7 +59,7 @@ def check_seed(algo: str, seed: int, family: str | None = None) -> list[str]:
 
 def _checker(family: str | None, algos: tuple[str, ...]) -> Any:
     def check(sample: int, seed: int) -> list[str]:
-        from decentral.learned.checkpoint import shipped_seeds
+        from decentral.learned.policy.checkpoint import shipped_seeds
 
         every = [(a, s) for a in algos for s in shipped_seeds(a, family)]
         rng = np.random.default_rng(seed)
@@ -96,8 +96,8 @@ def _study_checker(task: str) -> Any:
         import tempfile
         from pathlib import Path
 
-        from decentral.learned.obs_results import aggregate
-        from decentral.shipped import DATA_DIR
+        from decentral.experiments.shipped import DATA_DIR
+        from decentral.studies.observability.results import aggregate
 
         shipped = DATA_DIR / "observability" / task
         # the sweep's own order of settings (the table's row order)

@@ -7,7 +7,7 @@ change (docs/data/sim_to_sim.csv, docs/data/limits_change.csv).
         docs/data/sim_to_sim.csv --labels kinematic wheeled
 
 Each side may be several folders, comma-separated (e.g. one per controller family). One row
-per controller x condition with each figure of ``decentral.tables.COMPARED`` for
+per controller x condition with each figure of ``decentral.analysis.tables.COMPARED`` for
 both folders and its change (second minus first); the trained methods' runs are pooled.
 The two folders' provenance is written beside the CSV.
 """
@@ -18,7 +18,7 @@ import argparse
 import json
 from pathlib import Path
 
-from decentral.tables import side_by_side, summarise
+from decentral.analysis.tables import side_by_side, summarise
 
 
 def main() -> None:

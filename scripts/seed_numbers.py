@@ -2,7 +2,7 @@
 nominal success (final distance <= 3 cm), the IQM gap under each fault, its degradation
 from nominal and the success there (gap to the optimum <= 3 cm), and P(marl-partial has a
 lower gap than sarl / marl-global) per fault, each aggregated per run with its 95 %
-whole-run bootstrap interval (:mod:`decentral.statistics`).
+whole-run bootstrap interval (:mod:`decentral.analysis.statistics`).
 
     python scripts/seed_numbers.py results/paper [--suffix=-paper-reward]
 """
@@ -12,9 +12,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from decentral.metrics import DEFAULT_SUCCESS_TOL
-from decentral.results import load_rows
-from decentral.statistics import degradation, improvement, iqm, rate, score_matrices
+from decentral.analysis.statistics import degradation, improvement, iqm, rate, score_matrices
+from decentral.episode.metrics import DEFAULT_SUCCESS_TOL
+from decentral.experiments.results import load_rows
 
 METHODS = ("sarl", "marl-global", "marl-partial")
 FAULTS = ("disabled_arm", "perturbed_start")

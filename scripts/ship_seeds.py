@@ -10,10 +10,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from decentral.learned.checkpoint import CHECKPOINT_DIR, shipped_dir
-from decentral.learned.curves import plot_seed_curves
-from decentral.learned.ppo import ALGOS
-from decentral.learned.seeds import ship_run
+from decentral.learned.algorithms.curves import plot_seed_curves
+from decentral.learned.algorithms.ppo import ALGOS
+from decentral.learned.algorithms.seeds import ship_run
+from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir
 
 FAMILIES = {"tuned": None, "paper": "paper-reward"}  # run folder -> shipped family
 

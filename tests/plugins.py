@@ -73,7 +73,7 @@ def register_hello(app) -> None:
 
 
 # a condition built from the library's faults (entry-point group decentral.conditions)
-from decentral.conditions import Condition, ScaleCommands  # noqa: E402
+from decentral.faults.conditions import Condition, ScaleCommands  # noqa: E402
 
 speed_cap = Condition("speed_cap", (ScaleCommands("base", 0.5),), "base at half speed")
 not_a_condition = 3

@@ -25,11 +25,11 @@ from collections.abc import Mapping
 import mink
 import numpy as np
 
+from decentral.control.interface import Task
+from decentral.control.observability import Observation
 from decentral.controllers.fdi.monitor import ARM, BASE, DOFS, HealthMonitor
 from decentral.controllers.ikpi import CentralizedIKPI, NonHolonomicConstraint
 from decentral.controllers.mpc.controller import CentralizedMPC
-from decentral.interface import Task
-from decentral.observability import Observation
 from decentral.robot import LIMITS, spec
 
 _LIMIT = np.concatenate([LIMITS.base_velocity, LIMITS.arm_velocity])

@@ -35,7 +35,7 @@ from collections import deque
 import numpy as np
 
 from decentral.robot import LIMITS, Kinematics
-from decentral.task import CONTROL_DT
+from decentral.task.reach import CONTROL_DT
 
 
 def _rotate(yaw: float, xy: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ sent with how far it did, from ``base_vel``, ``arm_qd`` (free of ``sensor_noise`
 ``arm_q`` (noised: 0.01 rad):
 
 * base -- the velocity servos are stiff: a healthy base moves at the command as the limits
-  and the actuator lag pass it (:func:`decentral.actuation.actuate` on the healthy model's
+  and the actuator lag pass it (:func:`decentral.episode.actuation.actuate` on the healthy model's
   own previous state, not the observed one: a weak base must not pull its own expectation
   down), against ``y = base_vel``;
 * arm -- the position servos track a reference ``q*`` integrated from the commands (within
@@ -48,9 +48,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from decentral.actuation import ActuatorState, actuate
+from decentral.episode.actuation import ActuatorState, actuate
 from decentral.robot import LIMITS
-from decentral.task import CONTROL_DT
+from decentral.task.reach import CONTROL_DT
 
 #: the monitored degrees of freedom, in the order of :attr:`HealthMonitor.health`
 DOFS = ("base_v", "base_omega", *(f"arm{i}" for i in range(1, 8)))

@@ -37,15 +37,15 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
+from decentral.control.interface import Controller, Task
+from decentral.control.observability import Observation
 from decentral.controllers.mpc import problems
 from decentral.controllers.mpc.ocp import MultipleShootingOCP, OCPProblem, SolverOptions
 from decentral.controllers.mpc.problems import Weights
 from decentral.controllers.mpc.solvers import DEFAULT_SOLVER
-from decentral.interface import Controller, Task
-from decentral.observability import Observation
+from decentral.episode.world import DEFAULT_CONTROL_DT
 from decentral.registry import drives
 from decentral.robot import LIMITS
-from decentral.world import DEFAULT_CONTROL_DT
 
 
 def _resample(values: np.ndarray, fraction: float) -> np.ndarray:

@@ -1,9 +1,9 @@
 """The simulator protocol: what a physics backend must offer the one pipeline.
 
 A simulator knows nothing of faults, limits or controllers. The pipeline
-(:class:`decentral.world.World`) hands it, every control step, an :class:`Actuation` --
+(:class:`decentral.episode.world.World`) hands it, every control step, an :class:`Actuation` --
 commands already through the faults and the limits -- and any external forces, and it
-returns the true state as named signals (:data:`decentral.observability.SIGNALS`)::
+returns the true state as named signals (:data:`decentral.control.observability.SIGNALS`)::
 
     reset(initial, target) -> signals        step(actuation, forces) -> signals
 

@@ -267,8 +267,8 @@ def check_theorem1_scope(covered: Iterable[str]) -> Verdict:
 
 def check_controller(factory: Callable[[], Any], agent: str) -> Verdict:
     """A controller for ``agent`` that acts on its declared observation set only."""
+    from decentral.control.observability import SIGNALS, Observation, get_observation_set
     from decentral.errors import ObservationError
-    from decentral.observability import SIGNALS, Observation, get_observation_set
 
     try:
         ctrl = factory()

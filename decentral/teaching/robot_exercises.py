@@ -2,8 +2,8 @@
 ``observability.md``): right or wrong, and why, never the answer.
 
 The truths come from the library itself: the geometric optimum from
-:func:`decentral.optimum.geometric_optimum`, the observation sets from
-:mod:`decentral.observability`, and the observability sweep's numbers from the table the
+:func:`decentral.task.optimum.geometric_optimum`, the observation sets from
+:mod:`decentral.control.observability`, and the observability sweep's numbers from the table the
 page read (``docs/data/observability/<task>/final.csv``), passed in as a DataFrame or as
 rows. :mod:`decentral.teaching.exercises` re-exports every check.
 """
@@ -32,7 +32,7 @@ __all__ = [
 
 
 def _target(target: Any) -> np.ndarray:
-    from decentral.targets import TARGETS
+    from decentral.task.targets import TARGETS
 
     if isinstance(target, str):
         return np.array(TARGETS[target], dtype=float)
@@ -40,15 +40,15 @@ def _target(target: Any) -> np.ndarray:
 
 
 def _start() -> Any:
-    from decentral.conditions import InitialState
+    from decentral.faults.conditions import InitialState
     from decentral.robot import spec
 
     return InitialState(np.zeros(3), spec.ARM_HOME.copy())  # the world's default start
 
 
 def _disabled_arm_optimum(target: np.ndarray, start: Any) -> float:
-    from decentral.conditions import get_condition
-    from decentral.optimum import geometric_optimum
+    from decentral.faults.conditions import get_condition
+    from decentral.task.optimum import geometric_optimum
 
     return geometric_optimum(target, get_condition("disabled_arm"), start)
 
@@ -194,7 +194,7 @@ def check_separated_settings(final: Any, pairs: Iterable[Iterable[Any]]) -> Verd
 def check_ladder_signals(rung: str, agent: str, added: Iterable[str]) -> Verdict:
     """Exercise 2: the signals ``agent`` sees on the ladder's ``rung`` and not on the
     paper's ``local`` set (empty if none)."""
-    from decentral.observability import get_observation_set
+    from decentral.control.observability import get_observation_set
 
     seen = set(get_observation_set(rung).of(agent))
     local = set(get_observation_set("local").of(agent))

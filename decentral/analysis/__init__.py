@@ -1,0 +1,1 @@
+"""From results to conclusions: statistics, claims, tables, plots, reports."""

@@ -1,0 +1,1 @@
+"""What a controller sees and sends: agents, observation sets, the controller interface."""

@@ -1,0 +1,1 @@
+"""One episode: the command path, the world pipeline, the runner, its trace and metrics."""

@@ -1,0 +1,184 @@
+"""From traces to numbers: per-episode metrics and per-group statistics.
+
+The primary robustness number is the **gap to the geometric optimum**: with ``d(t)`` the
+end-effector distance to the target and ``d*`` the best distance the condition leaves
+reachable (:mod:`decentral.task.optimum`), ``g(t) = max(d(t) - d*, 0)``. It separates the
+controller from the geometry: under a disabled arm the distance may never go below 0.3 m,
+but a controller that gets there has done all it could. Per episode:
+
+* ``final_distance = d(T)``, ``min_distance = min_t d(t)``, ``optimum = d*``;
+* ``gap_to_optimum = g(T)``; ``gap_mean`` = the time average of ``g`` (slow and fast
+  convergence told apart); ``gap_regret = g(T) - min_t g(t)`` (what was lost after the best);
+* ``success``: ``d(T) <= success_tol`` (3 cm: the task is done);
+* ``reached_optimum``: ``g(T) <= OPTIMUM_TOL`` (1 cm: done as well as the fault allows);
+* ``time_to_converge``: first ``t`` after which ``g`` stays within ``success_tol`` (NaN if
+  never);
+* ``diverged``: the state went non-finite, or the final gap exceeds the initial gap by more
+  than ``divergence_margin`` (0.1 m; it moved away from what it could reach);
+* ``arm_torque_peak_ratio`` (added by the runner): the largest applied arm joint torque as a
+  fraction of its limit (:func:`torque_peak_ratio`).
+
+When the optimum is unknown (NaN: a fault of the condition declares no effect on reach) the
+metrics read from it (:data:`OPTIMUM_METRICS`) are NaN too, and ``diverged`` compares
+distances instead of gaps.
+
+Per group (:func:`summarize`): the gap's mean ± 95 % CI, median, 90th percentile and maximum,
+the reached-optimum and success rates, the number diverged, and the **degradation**: the mean
+final gap ``g(T)`` under the condition minus the same controller's mean final gap in nominal.
+Episodes with an unknown optimum are counted (``gap_unknown``), never averaged in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from scipy import stats
+
+from decentral.task.reach import OPTIMUM_TOL, SUCCESS_TOL
+
+DEFAULT_SUCCESS_TOL = SUCCESS_TOL  # m
+DEFAULT_DIVERGENCE_MARGIN = 0.10  # m
+#: the episode metrics read from the optimum: NaN when it is unknown
+OPTIMUM_METRICS = (
+    "gap_to_optimum",
+    "gap_mean",
+    "gap_regret",
+    "reached_optimum",
+    "time_to_converge",
+)
+
+
+def gap_trace(distance: np.ndarray, optimum: float) -> np.ndarray:
+    """``g(t) = max(d(t) - d*, 0)``: the optimum is a minimum, so a negative gap is only the
+    optimiser's tolerance."""
+    return np.maximum(np.asarray(distance, dtype=float) - optimum, 0.0)
+
+
+def episode_metrics(
+    time: np.ndarray,
+    distance: np.ndarray,
+    optimum: float,
+    success_tol: float = DEFAULT_SUCCESS_TOL,
+    divergence_margin: float = DEFAULT_DIVERGENCE_MARGIN,
+) -> dict[str, float | bool]:
+    finite = bool(np.all(np.isfinite(distance)))
+    known = not math.isnan(optimum)
+    final = float(distance[-1]) if finite else math.inf
+    gap = gap_trace(distance, optimum)
+    final_gap = float(gap[-1]) if finite else math.inf
+    within = gap <= success_tol
+    if within[-1] and finite:
+        outside = np.flatnonzero(~within)
+        converge = float(time[outside[-1] + 1]) if outside.size else float(time[0])
+    else:
+        converge = math.nan
+    duration = float(time[-1] - time[0])
+    if finite and duration > 0:
+        gap_mean = float(np.sum(0.5 * (gap[1:] + gap[:-1]) * np.diff(time)) / duration)
+    else:
+        gap_mean = final_gap
+    return {
+        "initial_distance": float(distance[0]),
+        "final_distance": final,
+        "min_distance": float(np.nanmin(distance)) if np.isfinite(distance).any() else math.nan,
+        "optimum": float(optimum),
+        "gap_to_optimum": final_gap,
+        "gap_mean": gap_mean,
+        "gap_regret": final_gap - float(np.min(gap)) if finite else math.inf,
+        "success": bool(finite and final <= success_tol),
+        "reached_optimum": bool(finite and final_gap <= OPTIMUM_TOL) if known else math.nan,
+        "time_to_converge": converge,
+        "diverged": bool(
+            (not finite)
+            or (
+                final_gap > float(gap[0]) + divergence_margin
+                if known
+                else final > float(distance[0]) + divergence_margin
+            )
+        ),
+    }
+
+
+def unknown_optimum(metrics: dict) -> bool:
+    """Whether an episode's optimum is unknown: NaN, or None as results files store it (an
+    optimum is never infinite, so None is never an infinite one)."""
+    if "optimum" not in metrics:
+        return False
+    value = metrics["optimum"]
+    return value is None or math.isnan(float(value))
+
+
+def torque_peak_ratio(torque: np.ndarray | None, limit: np.ndarray) -> float:
+    """The largest ``|tau_i(t)| / tau_max_i`` of an episode (NaN without torques): 1 means a
+    joint used all its torque; the simulators' actuators never let it exceed 1."""
+    if torque is None or not np.isfinite(torque).any():
+        return math.nan
+    return float(np.nanmax(np.abs(torque) / np.asarray(limit)))
+
+
+def mean_ci(values: Iterable[float], confidence: float = 0.95) -> tuple[float, float]:
+    """Mean and half-width of its Student-t confidence interval (NaNs dropped)."""
+    x = _finite(values)
+    if x.size == 0:
+        return math.nan, math.nan
+    if x.size == 1:
+        return float(x[0]), math.nan
+    half = stats.t.ppf(0.5 + confidence / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size)
+    return float(x.mean()), float(half)
+
+
+def _finite(values: Iterable[float]) -> np.ndarray:
+    return np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=float)
+
+
+def _quantile(values: Iterable[float], q: float) -> float:
+    x = _finite(values)
+    return float(np.quantile(x, q)) if x.size else math.nan
+
+
+def summarize(rows: Sequence[dict], by: Sequence[str] = ("controller", "condition")) -> list[dict]:
+    """Group episode rows and report the gap's statistics, rates and degradation (module
+    docstring). Failed episodes are counted, never averaged in."""
+    groups: dict[tuple, list[dict]] = {}
+    for row in rows:
+        groups.setdefault(tuple(row[k] for k in by), []).append(row)
+    out = []
+    for key, members in sorted(groups.items()):
+        ok = [m for m in members if m["status"] == "ok"]
+        entry = dict(zip(by, key, strict=True))
+        entry["episodes"] = len(members)
+        entry["failed"] = len(members) - len(ok)
+        for metric in (
+            "final_distance",
+            "gap_to_optimum",
+            "gap_mean",
+            "time_to_converge",
+            "min_distance",
+        ):
+            mean, half = mean_ci(m["metrics"].get(metric) for m in ok)
+            entry[metric] = mean
+            entry[f"{metric}_ci95"] = half
+        known = [m for m in ok if not unknown_optimum(m["metrics"])]
+        entry["gap_unknown"] = len(ok) - len(known)
+        gaps = [m["metrics"]["gap_to_optimum"] for m in known]
+        entry["gap_median"] = _quantile(gaps, 0.5)
+        entry["gap_p90"] = _quantile(gaps, 0.9)
+        entry["gap_max"] = _quantile(gaps, 1.0)
+        for flag, over in (("success", ok), ("reached_optimum", known), ("diverged", ok)):
+            entry[f"{flag}_rate"] = (
+                float(np.mean([m["metrics"][flag] for m in over])) if over else math.nan
+            )
+        entry["diverged"] = sum(bool(m["metrics"]["diverged"]) for m in ok)
+        out.append(entry)
+    if "condition" in by:
+        nominal = {
+            tuple(e[k] for k in by if k != "condition"): e["gap_to_optimum"]
+            for e in out
+            if e["condition"] == "nominal"
+        }
+        for e in out:
+            ref = nominal.get(tuple(e[k] for k in by if k != "condition"))
+            e["degradation"] = e["gap_to_optimum"] - ref if ref is not None else math.nan
+    return out

@@ -1,0 +1,1 @@
+"""Many episodes: scenarios, jobs, backends, sweeps, results folders, provenance."""

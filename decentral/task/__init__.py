@@ -1,0 +1,1 @@
+"""The reach task: targets, success tolerance and reward, the geometric optimum."""

@@ -1,0 +1,1 @@
+"""Training: PPO / MAPPO, the training loop, many seeds, learning curves."""

@@ -1,0 +1,242 @@
+"""``train(algo)``: PPO / MAPPO on the batched model, with a progress bar, a learning-curve
+CSV and PNG, a checkpoint, and (optionally) MuJoCo evaluations along the way.
+
+Writes into ``out_dir``: ``<algo>.pt`` (the policy, normalisation statistics included),
+``<algo>.json`` (config, seed, steps, wall time, MuJoCo figures), ``<algo>_curve.csv`` and
+``<algo>_curve.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from decentral.errors import ConfigError
+from decentral.experiments.provenance import provenance
+from decentral.fingerprint import fingerprint
+from decentral.learned.algorithms.ppo import ALGOS, PPOConfig, TrainResult, learn
+from decentral.learned.model.batched import ModelConfig, RewardConfig
+from decentral.learned.policy.checkpoint import config_dict, save_checkpoint
+from decentral.task.reach import SUCCESS_TOL
+
+#: fraction of training episodes with the arm disabled when ``train_under_faults`` is set
+FAULT_FRACTION = 0.3
+
+
+def make_config(
+    algo: str,
+    total_steps: int | None = None,
+    seed: int = 1,
+    train_under_faults: bool = False,
+    **overrides: Any,
+) -> PPOConfig:
+    """A :class:`PPOConfig` for ``algo`` with overrides (``model=``/``reward=`` accept dicts)."""
+    if algo not in ALGOS:
+        raise ConfigError(f"unknown algorithm {algo!r}; accepted: {', '.join(ALGOS)}")
+    fields = {f.name for f in dataclasses.fields(PPOConfig)}
+    unknown = sorted(set(overrides) - fields)
+    if unknown:
+        raise ConfigError(
+            f"unknown PPO option {unknown[0]!r}; accepted: {', '.join(sorted(fields))}"
+        )
+    model = overrides.pop("model", None)
+    reward = overrides.pop("reward", None)
+    model = ModelConfig(**model) if isinstance(model, dict) else model or ModelConfig()
+    reward = RewardConfig(**reward) if isinstance(reward, dict) else reward or RewardConfig()
+    if train_under_faults:
+        model = dataclasses.replace(model, conditions=(("disabled_arm", FAULT_FRACTION),))
+    cfg = PPOConfig(algo=algo, seed=seed, model=model, reward=reward, **overrides)
+    if total_steps is not None:
+        cfg.total_steps = int(total_steps)
+    return cfg
+
+
+def train(
+    algo: str,
+    out_dir: str | Path = "runs/train",
+    total_steps: int | None = None,
+    seed: int = 1,
+    train_under_faults: bool = False,
+    eval_every: int | None = None,
+    stop_on_success: bool = False,
+    keep_best: bool = True,
+    eval_seed: int = 1,
+    progress: bool = True,
+    on_update: Callable[[int, dict[str, float]], None] | None = None,
+    **overrides: Any,
+) -> dict[str, Any]:
+    """Train ``algo`` ("sarl", "marl-global", "marl-partial"); return a summary dict.
+
+    ``eval_every`` (environment steps) runs the MuJoCo evaluation of
+    :mod:`decentral.learned.policy.evaluate` periodically (its time is not counted as training);
+    with ``stop_on_success`` training ends at the first nominal success; with ``keep_best``
+    the saved policy is the snapshot with the lowest MuJoCo median final distance (p1-p3 and
+    random targets drawn with ``eval_seed``), else the last one. ``on_update(steps, row)``
+    is called after every PPO update (another progress view). Extra keyword arguments
+    override :class:`~decentral.learned.algorithms.ppo.PPOConfig` fields. The JSON records
+    :func:`decentral.experiments.provenance.provenance` (versions, machine, git commit).
+    """
+    cfg = make_config(algo, total_steps, seed, train_under_faults, **overrides)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    evaluations: list[dict[str, Any]] = []
+    state: dict[str, Any] = {"next_eval": eval_every or 0, "success_at": None}
+    state.update(best=float("inf"), best_step=None)
+
+    def maybe_evaluate(partial: TrainResult, row: dict[str, float]) -> bool:
+        if on_update is not None:
+            on_update(partial.steps, row)
+        if not eval_every or partial.steps < state["next_eval"]:
+            return False
+        state["next_eval"] += eval_every
+        figures = _mujoco_eval(partial, eval_seed)
+        figures.update(step=partial.steps, train_time=row["wall_time"])
+        evaluations.append(figures)
+        if keep_best and figures["median_final_distance"] < state["best"]:
+            state["best"] = figures["median_final_distance"]
+            state["best_step"] = partial.steps
+            save_checkpoint(partial, out / f"{algo}.pt")
+        row["mujoco_median_final_distance"] = figures["median_final_distance"]
+        if figures["success"] and state["success_at"] is None:
+            state["success_at"] = {"step": partial.steps, "train_time": row["wall_time"]}
+        return bool(stop_on_success and figures["success"])
+
+    started = time.perf_counter()
+    if progress:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        columns = (
+            TextColumn(f"[bold]{algo}"),
+            BarColumn(),
+            TextColumn("{task.completed:,.0f}/{task.total:,.0f} steps"),
+            TextColumn("{task.fields[info]}"),
+            TimeElapsedColumn(),
+        )
+        with Progress(*columns) as bar:
+            total = max(1, cfg.total_steps // cfg.batch_size) * cfg.batch_size
+            task = bar.add_task(algo, total=total, info="")
+
+            def callback(partial: TrainResult, row: dict[str, float]) -> bool:
+                stop = maybe_evaluate(partial, row)
+                info = f"return {row['episode_return']:.1f}  d {row['final_distance_median']:.3f} m"
+                bar.update(task, completed=partial.steps, info=info)
+                return stop
+
+            result = learn(cfg, callback)
+    else:
+        result = learn(cfg, maybe_evaluate)
+    total_wall = time.perf_counter() - started
+
+    ckpt = out / f"{algo}.pt"
+    if state["best_step"] is None:
+        save_checkpoint(result, ckpt)
+    curve_csv = out / f"{algo}_curve.csv"
+    write_curve(result.curve, curve_csv)
+    curve_png = out / f"{algo}_curve.png"
+    plot_curve(result.curve, curve_png, algo)
+    summary = {
+        "algo": algo,
+        "seed": seed,
+        "steps": result.steps,
+        "train_time_s": round(result.wall_time, 2),
+        "wall_time_s": round(total_wall, 2),
+        "success_at": state["success_at"],
+        "saved_step": state["best_step"] or result.steps,
+        "eval_every": eval_every,
+        "evaluations": evaluations,
+        "config": config_dict(cfg),
+        # what decides the numbers besides the code: a changed input is a different run
+        "inputs_fingerprint": fingerprint(
+            {
+                "config": config_dict(cfg),
+                "eval_seed": eval_seed,
+                "eval_every": eval_every,
+                "keep_best": keep_best,
+            }
+        ),
+        "provenance": provenance(algo=algo, seed=seed, total_steps=cfg.total_steps),
+        "checkpoint": str(ckpt),
+        "curve_csv": str(curve_csv),
+        "curve_png": str(curve_png),
+    }
+    on_disk = dict(summary)
+    for key in ("checkpoint", "curve_csv", "curve_png"):  # names relative to out_dir
+        on_disk[key] = Path(summary[key]).name
+    (out / f"{algo}.json").write_text(json.dumps(on_disk, indent=2, default=_jsonable))
+    return summary
+
+
+def _jsonable(value: Any) -> Any:
+    return float(value) if hasattr(value, "__float__") else str(value)
+
+
+def _mujoco_eval(partial: TrainResult, seed: int) -> dict[str, Any]:
+    from decentral.learned.policy.checkpoint import checkpoint_payload
+    from decentral.learned.policy.controller import PolicyController
+    from decentral.learned.policy.evaluate import eval_targets, evaluate
+
+    payload = checkpoint_payload(partial)
+    controllers = [
+        PolicyController(actor, "<training>", partial.config.algo) for actor in payload["actors"]
+    ]
+    return evaluate(controllers, "nominal", eval_targets(seed=seed))
+
+
+CURVE_COLUMNS = (
+    "step",
+    "wall_time",
+    "episode_return",
+    "final_distance_median",
+    "success_rate",
+    "action_std",
+    "policy_loss",
+    "value_loss",
+    "approx_kl",
+    "mujoco_median_final_distance",
+)
+
+
+def write_curve(curve: list[dict[str, float]], path: str | Path) -> Path:
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=CURVE_COLUMNS, restval="")
+        writer.writeheader()
+        for row in curve:
+            writer.writerow({k: row.get(k, "") for k in CURVE_COLUMNS})
+    return Path(path)
+
+
+def plot_curve(curve: list[dict[str, float]], path: str | Path, title: str) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [r["step"] / 1e6 for r in curve]
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.2))
+    ax1.plot(steps, [r["episode_return"] for r in curve])
+    ax1.set_xlabel("environment steps [M]")
+    ax1.set_ylabel("episode return")
+    ax2.semilogy(
+        steps, [r["final_distance_median"] for r in curve], label="batched model (sampled actions)"
+    )
+    mj = [
+        (r["step"] / 1e6, r["mujoco_median_final_distance"])
+        for r in curve
+        if "mujoco_median_final_distance" in r
+    ]
+    if mj:
+        ax2.semilogy(*zip(*mj, strict=True), "o", label="MuJoCo (nominal)")
+    ax2.axhline(SUCCESS_TOL, color="grey", ls="--", lw=0.8)
+    ax2.set_xlabel("environment steps [M]")
+    ax2.set_ylabel("median final distance [m]")
+    ax2.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,1 @@
+"""The learned controllers' benchmarks (``decentral bench``)."""

@@ -1,0 +1,1 @@
+"""Trained policies as controllers: checkpoints, evaluation, export."""

@@ -1,0 +1,1 @@
+"""The observability study: how much must each agent see, on MPE / SISL tasks."""

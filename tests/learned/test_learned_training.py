@@ -1,0 +1,50 @@
+"""A short PPO / MAPPO run improves the return and writes a loadable checkpoint."""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from decentral.episode.world import World
+from decentral.errors import ConfigError
+from decentral.learned.algorithms.train import train
+from decentral.learned.policy.controller import controller as policy
+
+SMOKE = {"num_envs": 128, "num_steps": 16, "threads": 1}
+
+
+def test_sarl_smoke_run_improves_and_saves(tmp_path):
+    summary = train("sarl", tmp_path, total_steps=100_000, progress=False, **SMOKE)
+    with open(summary["curve_csv"]) as fh:
+        rows = list(csv.DictReader(fh))
+    returns = [float(r["episode_return"]) for r in rows if r["episode_return"] != "nan"]
+    early, late = np.mean(returns[:5]), np.mean(returns[-5:])
+    assert late > early + 5.0, (early, late)
+    assert (tmp_path / "sarl_curve.png").stat().st_size > 1000
+    saved = json.loads((tmp_path / "sarl.json").read_text())
+    assert saved["seed"] == 1 and saved["config"]["algo"] == "sarl"
+    controller = policy.sarl(summary["checkpoint"])
+    world = World()
+    from decentral.control.interface import Team
+
+    command = Team([controller]).act(world.reset(np.array([1.0, 1.0, 0.8])).observed)
+    assert command["base"].shape == (2,) and command["arm"].shape == (7,)
+
+
+@pytest.mark.parametrize("algo", ["marl-global", "marl-partial"])
+def test_mappo_smoke_run_saves_two_actors(tmp_path, algo):
+    summary = train(algo, tmp_path, total_steps=10_000, progress=False, **SMOKE)
+    base, arm = getattr(policy, algo.replace("-", "_"))(summary["checkpoint"])
+    assert base.agents == ("base",) and arm.agents == ("arm",)
+    expected = "local" if algo == "marl-partial" else "global"
+    assert base.observation_set == expected
+    assert math.isclose(summary["config"]["gamma"], 0.90 if algo == "marl-partial" else 0.95)
+
+
+def test_unknown_algorithm_and_option_are_refused(tmp_path):
+    with pytest.raises(ConfigError, match="unknown algorithm"):
+        train("dqn", tmp_path, progress=False)
+    with pytest.raises(ConfigError, match="unknown PPO option 'lr'"):
+        train("sarl", tmp_path, progress=False, lr=1.0)
