@@ -765,7 +765,7 @@ def _docs_script() -> Path:
     """``scripts/build_docs.sh`` of the source checkout this package was imported from, else
     (after a plain ``pip install .``) of the checkout holding the current folder; the first
     of those paths when neither has one."""
-    here = Path(__file__).resolve().parents[1]
+    here = Path(__file__).resolve().parents[2]
     for root in (here, Path.cwd(), *Path.cwd().parents):
         script = root / "scripts" / "build_docs.sh"
         try:

@@ -32,7 +32,7 @@ from typing import Any
 from decentral.fingerprint import fingerprint
 
 #: where the shipped results lie in a source checkout
-DATA_DIR = Path(__file__).resolve().parents[1] / "docs" / "data"
+DATA_DIR = Path(__file__).resolve().parents[2] / "docs" / "data"
 #: the figures of an episode a table reads, kept in ``NAME.episodes.csv``
 EPISODE_FIGURES = (
     "status", "gap_to_optimum", "final_distance", "reached_optimum", "success",

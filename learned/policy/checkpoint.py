@@ -24,7 +24,7 @@ from decentral.learned.algorithms.ppo import Actor, TrainResult, action_scale
 
 FORMAT = "decentral-policy"
 VERSION = 1
-CHECKPOINT_DIR = Path(__file__).parent / "checkpoints"
+CHECKPOINT_DIR = Path(__file__).parents[1] / "checkpoints"
 #: the seed a plain name (``"sarl"``) loads; ``"sarl@3"`` picks another shipped one
 DEFAULT_SEED = 1
 _ACTOR_KEYS = (

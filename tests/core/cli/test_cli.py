@@ -323,7 +323,7 @@ def test_docs_after_a_plain_install_finds_the_checkout_it_runs_in(monkeypatch, t
     from decentral import cli
 
     # a non-editable install: the package lies in site-packages, away from any checkout
-    monkeypatch.setattr(cli, "__file__", str(tmp_path / "site" / "decentral" / "cli.py"))
+    monkeypatch.setattr(cli, "__file__", str(tmp_path / "site" / "decentral" / "cli" / "__init__.py"))
     checkout = tmp_path / "clone"
     (checkout / "scripts").mkdir(parents=True)
     (checkout / "docs" / "tutorials").mkdir(parents=True)
