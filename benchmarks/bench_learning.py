@@ -22,7 +22,7 @@ import time
 from decentral.episode.world import DEFAULT_DURATION
 from decentral.learned.algorithms.ppo import ALGOS
 from decentral.learned.algorithms.train import train
-from decentral.learned.policy.controller import controller as policy
+from decentral.learned.policy import controller as policy
 from decentral.learned.policy.evaluate import evaluate
 
 CONDITIONS = ("nominal", "disabled_arm", "perturbed_start")

@@ -10,7 +10,7 @@ import pytest
 from decentral.episode.world import World
 from decentral.errors import ConfigError
 from decentral.learned.algorithms.train import train
-from decentral.learned.policy.controller import controller as policy
+from decentral.learned.policy import controller as policy
 
 SMOKE = {"num_envs": 128, "num_steps": 16, "threads": 1}
 
