@@ -26,6 +26,68 @@ from decentral.errors import ConfigError
 
 _MAX_DEPTH = 32
 
+#: The module each of decentral's modules was first published as. A type's fingerprint names
+#: that module, so a results folder's episode keys and a shipped table's recipe stay the same
+#: when code moves between modules (resume keeps working on folders written before the move).
+PUBLISHED_MODULES = {
+    "decentral.analysis.claims": "decentral.claims",
+    "decentral.analysis.fragility": "decentral.report_fragility",
+    "decentral.analysis.plots": "decentral.plots",
+    "decentral.analysis.report": "decentral.report",
+    "decentral.analysis.runs": "decentral.report_runs",
+    "decentral.analysis.statistics": "decentral.statistics",
+    "decentral.analysis.tables": "decentral.tables",
+    "decentral.control.agents": "decentral.agents",
+    "decentral.control.interface": "decentral.interface",
+    "decentral.control.observability": "decentral.observability",
+    "decentral.episode.actuation": "decentral.actuation",
+    "decentral.episode.metrics": "decentral.metrics",
+    "decentral.episode.runner": "decentral.runner",
+    "decentral.episode.trace": "decentral.trace",
+    "decentral.episode.video": "decentral.video",
+    "decentral.episode.world": "decentral.world",
+    "decentral.experiments.backends": "decentral.backends",
+    "decentral.experiments.interrupts": "decentral.interrupts",
+    "decentral.experiments.jobs": "decentral.jobs",
+    "decentral.experiments.provenance": "decentral.provenance",
+    "decentral.experiments.results": "decentral.results",
+    "decentral.experiments.scenario": "decentral.scenario",
+    "decentral.experiments.shipped": "decentral.shipped",
+    "decentral.experiments.storage": "decentral.storage",
+    "decentral.experiments.sweep": "decentral.sweep",
+    "decentral.faults.base": "decentral.fault_base",
+    "decentral.faults.conditions": "decentral.conditions",
+    "decentral.faults.reachable": "decentral.reach",
+    "decentral.faults.syntax": "decentral.fault_syntax",
+    "decentral.faults.timed": "decentral.timed_faults",
+    "decentral.learned.algorithms.curves": "decentral.learned.curves",
+    "decentral.learned.algorithms.ppo": "decentral.learned.ppo",
+    "decentral.learned.algorithms.seeds": "decentral.learned.seeds",
+    "decentral.learned.algorithms.train": "decentral.learned.train",
+    "decentral.learned.benchmarks.policy_speed": "decentral.learned.policy_speed",
+    "decentral.learned.benchmarks.race": "decentral.learned.race",
+    "decentral.learned.model.batched": "decentral.learned.batched",
+    "decentral.learned.model.envs": "decentral.learned.envs",
+    "decentral.learned.policy.checkpoint": "decentral.learned.checkpoint",
+    "decentral.learned.policy.controller": "decentral.learned.policy",
+    "decentral.learned.policy.evaluate": "decentral.learned.evaluate",
+    "decentral.learned.policy.export": "decentral.learned.export",
+    "decentral.studies.observability.mappo": "decentral.learned.mappo",
+    "decentral.studies.observability.results": "decentral.learned.obs_results",
+    "decentral.studies.observability.sweep": "decentral.learned.obs_sweep",
+    "decentral.studies.observability.tasks": "decentral.learned.tasks",
+    "decentral.task.optimum": "decentral.optimum",
+    "decentral.task.reach": "decentral.task",
+    "decentral.task.targets": "decentral.targets",
+}
+
+
+def _published_module(module: str) -> str:
+    """The module name a fingerprint uses for ``module`` (a package prefix maps its children)."""
+    best = max((m for m in PUBLISHED_MODULES if module == m or module.startswith(m + ".")),
+               key=len, default=None)  # fmt: skip
+    return module if best is None else PUBLISHED_MODULES[best] + module[len(best) :]
+
 
 def qualified_name(obj: Any) -> str:
     """``module.QualName`` of a class or function; a script's classes read as ``__main__``
@@ -34,6 +96,15 @@ def qualified_name(obj: Any) -> str:
     if module == "__mp_main__":
         module = "__main__"
     return f"{module}.{getattr(obj, '__qualname__', getattr(obj, '__name__', '?'))}"
+
+
+def _fingerprint_name(obj: Any) -> str:
+    """:func:`qualified_name` with the module as first published (``PUBLISHED_MODULES``)."""
+    module = getattr(obj, "__module__", None) or "?"
+    if module == "__mp_main__":
+        module = "__main__"
+    name = getattr(obj, "__qualname__", getattr(obj, "__name__", "?"))
+    return f"{_published_module(module)}.{name}"
 
 
 def _dumps(data: Any) -> str:
@@ -61,9 +132,9 @@ def canonical(value: Any, _depth: int = 0) -> Any:
             "data": deeper(value.tolist()),
         }
     if isinstance(value, enum.Enum):
-        return {"enum": qualified_name(type(value)), "name": value.name}
+        return {"enum": _fingerprint_name(type(value)), "name": value.name}
     if isinstance(value, type) or (callable(value) and hasattr(value, "__qualname__")):
-        return {"callable": qualified_name(value)}  # functions and classes by name
+        return {"callable": _fingerprint_name(value)}  # functions and classes by name
     if isinstance(value, functools.partial):
         return {
             "partial": deeper(value.func),
@@ -72,7 +143,7 @@ def canonical(value: Any, _depth: int = 0) -> Any:
         }
     if dataclasses.is_dataclass(value):
         fields = {f.name: deeper(getattr(value, f.name)) for f in dataclasses.fields(value)}
-        return {"type": qualified_name(type(value)), "fields": fields}
+        return {"type": _fingerprint_name(type(value)), "fields": fields}
     if isinstance(value, Mapping):
         return {"mapping": sorted(([deeper(k), deeper(v)] for k, v in value.items()), key=_dumps)}
     if isinstance(value, (list, tuple)):
@@ -80,9 +151,9 @@ def canonical(value: Any, _depth: int = 0) -> Any:
     if isinstance(value, (set, frozenset)):
         return {"set": sorted((deeper(v) for v in value), key=_dumps)}
     if hasattr(value, "__dict__"):
-        return {"type": qualified_name(type(value)), "fields": deeper(vars(value))}
+        return {"type": _fingerprint_name(type(value)), "fields": deeper(vars(value))}
     text = repr(value)  # a default repr holds the address: the type is all that is stable
-    return {"type": qualified_name(type(value)), **({} if " at 0x" in text else {"repr": text})}
+    return {"type": _fingerprint_name(type(value)), **({} if " at 0x" in text else {"repr": text})}
 
 
 def fingerprint(value: Any) -> str:
