@@ -43,65 +43,10 @@ from decentral.controllers.mpc import problems
 from decentral.controllers.mpc.ocp import MultipleShootingOCP, OCPProblem, SolverOptions
 from decentral.controllers.mpc.problems import Weights
 from decentral.controllers.mpc.solvers import DEFAULT_SOLVER
+from decentral.controllers.mpc.warm_start import Shift, resample
 from decentral.episode.world import DEFAULT_CONTROL_DT
 from decentral.registry import drives
 from decentral.robot import LIMITS
-
-
-def _resample(values: np.ndarray, fraction: float) -> np.ndarray:
-    """Rows of a stage trajectory read ``fraction`` stages later (linear, last row held):
-    ``np.interp`` per column (the reference :class:`_Shift` reproduces bit for bit)."""
-    grid = np.arange(len(values), dtype=float)
-    where = np.minimum(grid + fraction, grid[-1])
-    return np.column_stack([np.interp(where, grid, values[:, i]) for i in range(values.shape[1])])
-
-
-class _Shift:
-    """The warm start of :meth:`RecedingHorizonMPC._shift` from a plan, as a few vectorised
-    index operations on the decision vector: per row ``k`` read at ``t = min(k + f, last)``,
-    ``v[j] + (v[j + 1] - v[j]) (t - j)`` with ``j = floor(t)`` -- ``np.interp``'s formula
-    (its slope's division by the grid step 1.0 is exact), so the same numbers."""
-
-    def __init__(self, ocp: MultipleShootingOCP, nx: int, fraction: float) -> None:
-        n, nz, nu, stride = ocp.N, ocp.nz, ocp.nu, ocp.nz + ocp.nu
-        rate = np.asarray(ocp.rate_index, dtype=int)
-        starts = np.arange(n + 1) * stride
-        x_pos = starts[:, None] + np.arange(nx)
-        u_pos = starts[:-1, None] + nz + np.arange(nu)
-        self.fraction = fraction
-        self.x_j, self.x_j1, self.x_t, self.x_last = self._rows(x_pos, fraction)
-        self.u_j, self.u_j1, self.u_t, self.u_last = self._rows(u_pos, fraction)
-        self.x_pos, self.u_pos = x_pos, u_pos
-        self.p_pos = starts[:, None] + nx + np.arange(len(rate))
-        self.rate, self.nz, self.nw = rate, nz, ocp.nw
-
-    @staticmethod
-    def _rows(pos: np.ndarray, fraction: float):
-        n = len(pos)
-        grid = np.arange(n, dtype=float)
-        where = np.minimum(grid + fraction, grid[-1])
-        j = np.minimum(np.floor(where).astype(int), max(n - 2, 0))
-        j1 = np.minimum(j + 1, n - 1)
-        last = where == grid[-1]
-        return pos[j], pos[j1], (where - grid[j])[:, None], (last, pos[-1])
-
-    def _read(self, plan, j, j1, t, last) -> np.ndarray:
-        low = plan[j]
-        out = (plan[j1] - low) * t + low
-        out[last[0]] = plan[last[1]]
-        return out
-
-    def __call__(self, plan, u_last, lo, hi, lbw, ubw) -> np.ndarray:
-        x = self._read(plan, self.x_j, self.x_j1, self.x_t, self.x_last)
-        u = np.clip(self._read(plan, self.u_j, self.u_j1, self.u_t, self.u_last), lo, hi)
-        w = np.empty(self.nw)
-        w[self.x_pos] = x
-        w[self.u_pos] = u
-        w[self.p_pos[0]] = u_last[self.rate]
-        w[self.p_pos[1:]] = u[:, self.rate]
-        nz = self.nz
-        np.clip(w[nz:], lbw[nz:], ubw[nz:], out=w[nz:])
-        return w
 
 
 #: the OCPs built in this process, by :meth:`RecedingHorizonMPC.problem_key` (a sweep builds
@@ -217,7 +162,7 @@ class RecedingHorizonMPC(Controller):
         self.failures = 0
         self.fallbacks = 0
         self._template = None  # the shifted plan and what it was made from (_shifted)
-        self._shifter: _Shift | None = None
+        self._shifter: Shift | None = None
         self._status = {
             "solve_time": 0.0,
             "feedback_time": 0.0,
@@ -271,15 +216,15 @@ class RecedingHorizonMPC(Controller):
         fraction = self.control_dt / self.step
         if self.plan is not None and x0 is None:
             if self._shifter is None or self._shifter.fraction != fraction:
-                self._shifter = _Shift(ocp, self.nx, fraction)
+                self._shifter = Shift(ocp, self.nx, fraction)
             return self._shifter(self.plan, self.u_last, lo, hi, ocp.lbw, ocp.ubw)
         if self.plan is None:
             u = np.tile(np.clip(self.u_last, lo, hi), (self.horizon, 1))
             x = np.tile(x0, (self.horizon + 1, 1))
         else:
             u, z = ocp.split(self.plan)
-            u = np.clip(_resample(u, fraction), lo, hi)
-            x = _resample(z[:, : self.nx], fraction)
+            u = np.clip(resample(u, fraction), lo, hi)
+            x = resample(z[:, : self.nx], fraction)
         if x0 is not None:
             x[0] = x0
         previous = np.vstack([self.u_last, u])[:, ocp.rate_index]
