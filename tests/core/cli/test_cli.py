@@ -116,12 +116,13 @@ def test_plug_ins_add_commands_and_benchmarks(monkeypatch, capsys):
     from typer.testing import CliRunner
 
     from decentral import cli
+    from decentral.cli import root as cli_root
 
     points = {
         cli.CLI_GROUP: [EntryPoint("hello", "plugins:register_hello", cli.CLI_GROUP)],
         cli.BENCHMARK_GROUP: [EntryPoint("tiny", "plugins:tiny_bench", cli.BENCHMARK_GROUP)],
     }
-    monkeypatch.setattr(cli, "_entry_points", lambda group: points[group])
+    monkeypatch.setattr(cli_root, "_entry_points", lambda group: points[group])
     root, bench = typer.Typer(), typer.Typer(help="benchmarks")
     root.add_typer(bench, name="bench")
     cli.load_plugins(root, bench)
@@ -300,7 +301,7 @@ def test_train_help_says_what_the_defaults_reproduce(monkeypatch, capsys):
 def test_docs_builds_with_the_script_and_prints_index_html(monkeypatch, capsys, tmp_path):
     import webbrowser
 
-    from decentral import cli
+    from decentral.cli import docs_cmd as cli
 
     script = tmp_path / "scripts" / "build_docs.sh"
     script.parent.mkdir()
@@ -320,10 +321,11 @@ def test_docs_builds_with_the_script_and_prints_index_html(monkeypatch, capsys, 
 
 
 def test_docs_after_a_plain_install_finds_the_checkout_it_runs_in(monkeypatch, tmp_path):
-    from decentral import cli
+    from decentral.cli import docs_cmd as cli
 
     # a non-editable install: the package lies in site-packages, away from any checkout
-    monkeypatch.setattr(cli, "__file__", str(tmp_path / "site" / "decentral" / "cli" / "__init__.py"))
+    installed = tmp_path / "site" / "decentral" / "cli" / "docs_cmd.py"
+    monkeypatch.setattr(cli, "__file__", str(installed))
     checkout = tmp_path / "clone"
     (checkout / "scripts").mkdir(parents=True)
     (checkout / "docs" / "tutorials").mkdir(parents=True)
