@@ -63,6 +63,16 @@ def tiny_bench(repeats: int = 2) -> dict:
     return {"repeats": repeats, "ratio": 1.0}
 
 
+def text_bench(name: str = "you") -> str:
+    """A benchmark plug-in whose figures are a line of text."""
+    return f"hello {name}: ratio 1.0"
+
+
+def printing_bench() -> None:
+    """A benchmark plug-in that prints its figures itself."""
+    print("printed: ratio 1.0")
+
+
 def register_hello(app) -> None:
     """A CLI plug-in (entry-point group decentral.cli): adds ``decentral hello``."""
 

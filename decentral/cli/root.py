@@ -11,8 +11,10 @@ Plug-ins extend the command through three entry-point groups (the core imports n
   that adds commands to the root :class:`typer.Typer` ``app`` (``decentral train`` comes
   from ``decentral.learned.cli`` this way);
 * ``decentral.benchmarks``: ``NAME = "package.module:function"`` becomes
-  ``decentral bench NAME``: the function's keyword parameters are its options, its
-  docstring its help, and the JSON-serialisable dict it returns is printed as JSON
+  ``decentral bench NAME``: the function's keyword parameters are its options (plain
+  defaults, or ``Annotated[..., typer.Option(...)]`` / ``typer.Argument`` for help and
+  names), its docstring its help; the JSON-serialisable dict it returns is printed as JSON,
+  a str as text, and None prints nothing (a benchmark that prints as it goes)
   (``decentral bench ikpi`` is ``decentral.controllers.bench:ikpi``);
 * ``decentral.exporters``: ``KIND = "package.module:function"`` becomes
   ``decentral export KIND SOURCE FILE``: ``function(source, path)`` writes the file and
@@ -82,12 +84,17 @@ def _warn(ep: EntryPoint, exc: BaseException) -> None:
     )
 
 
-def _benchmark_command(function: Callable[..., dict]) -> Callable[..., None]:
-    """A ``bench`` command printing what ``function`` returns as JSON; same options, help."""
+def _benchmark_command(function: Callable[..., dict | str | None]) -> Callable[..., None]:
+    """A ``bench`` command printing what ``function`` returns (a dict as JSON, a str as text,
+    None: nothing, the benchmark printed its figures); same options, help."""
 
     @functools.wraps(function)
     def command(**options) -> None:
-        console.print_json(json.dumps(function(**options)))
+        figures = function(**options)
+        if isinstance(figures, str):
+            _say(console, figures)
+        elif figures is not None:
+            console.print_json(json.dumps(figures))
 
     return command
 

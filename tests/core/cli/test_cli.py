@@ -120,7 +120,11 @@ def test_plug_ins_add_commands_and_benchmarks(monkeypatch, capsys):
 
     points = {
         cli.CLI_GROUP: [EntryPoint("hello", "plugins:register_hello", cli.CLI_GROUP)],
-        cli.BENCHMARK_GROUP: [EntryPoint("tiny", "plugins:tiny_bench", cli.BENCHMARK_GROUP)],
+        cli.BENCHMARK_GROUP: [
+            EntryPoint("tiny", "plugins:tiny_bench", cli.BENCHMARK_GROUP),
+            EntryPoint("text", "plugins:text_bench", cli.BENCHMARK_GROUP),
+            EntryPoint("printing", "plugins:printing_bench", cli.BENCHMARK_GROUP),
+        ],
     }
     monkeypatch.setattr(cli_root, "_entry_points", lambda group: points[group])
     root, bench = typer.Typer(), typer.Typer(help="benchmarks")
@@ -132,6 +136,9 @@ def test_plug_ins_add_commands_and_benchmarks(monkeypatch, capsys):
     done = runner.invoke(root, ["bench", "tiny", "--repeats", "5"])
     assert done.exit_code == 0 and json.loads(done.output) == {"repeats": 5, "ratio": 1.0}
     assert "A benchmark plug-in" in runner.invoke(root, ["bench", "tiny", "--help"]).output
+    # a str is printed as text, None as nothing: that benchmark printed its own figures
+    assert runner.invoke(root, ["bench", "text", "--name", "x"]).output == "hello x: ratio 1.0\n"
+    assert runner.invoke(root, ["bench", "printing"]).output == "printed: ratio 1.0\n"
 
 
 def test_a_plug_in_that_fails_to_load_is_one_warning_line(tmp_path):
