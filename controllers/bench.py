@@ -1,11 +1,15 @@
-"""IK-PI benchmarks, plugged into ``decentral bench`` through the entry-point group
-``decentral.benchmarks`` (``ikpi = "decentral.controllers.bench:ikpi"``). Each figure is
-a ratio to a baseline measured in the same process. The heavy imports wait for the call:
-the CLI loads this module to build ``decentral bench --help``."""
+"""The classical controllers' benchmarks, plugged into ``decentral bench`` through the
+entry-point group ``decentral.benchmarks``: ``ikpi`` (``"decentral.controllers.bench:ikpi"``,
+a ratio to a baseline measured in the same process) and ``mpc`` (per-step times per solver,
+:mod:`decentral.controllers.mpc.timing`). The heavy imports wait for the call: the CLI
+loads this module to build ``decentral bench --help``."""
 
 from __future__ import annotations
 
 import time
+from typing import Annotated
+
+import typer
 
 
 def ikpi(steps: int = 400) -> dict[str, float]:
@@ -64,3 +68,55 @@ def ikpi_overhead(steps: int = 400) -> dict[str, float]:
         "ratio": act_time / bare_time,
         "goal": 1.5,
     }
+
+
+def _listed(values: list[str] | None) -> list[str] | None:
+    """Repeated and ','-separated option values as one list (None when none given)."""
+    names = [v.strip() for value in values or () for v in value.split(",")]
+    return [n for n in names if n] or None
+
+
+def mpc(
+    quick: Annotated[bool, typer.Option(help="2 s episodes instead of 5 s")] = False,
+    duration: Annotated[
+        float | None, typer.Option(help="episode length \\[s] (default 5, --quick 2)")
+    ] = None,
+    solvers: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="repeated or ','-separated (default: rti-hpipm, rti-osqp, fatrop, ipopt)"
+        ),
+    ] = None,
+    mpcs: Annotated[
+        list[str] | None,
+        typer.Option(help="centralized | decentralized, repeated or ','-separated (default: both)"),
+    ] = None,
+    compile_time: Annotated[
+        bool, typer.Option(help="also time a build with an empty cache")
+    ] = False,
+) -> None:
+    """Per-step time of the MPC controllers, per solver and path, on the paper's targets p1-p3.
+
+    Prints a table (median and 95th percentile per control step, wall and CPU, whole step,
+    feedback and preparation), then each RTI solver's compiled medians against the goals as
+    ratios to its interpreted path and to ipopt in the same run.
+    \f
+    Args:
+        quick: 2 s episodes instead of 5 s.
+        duration: episode length [s] (overrides ``quick``).
+        solvers: solvers to time (default: all of ``timing.SOLVERS``).
+        mpcs: MPCs to time (default: centralized and decentralized).
+        compile_time: also time a build with an empty cache.
+    """
+    import math
+
+    from decentral.controllers.mpc import timing
+    from decentral.errors import ConfigError
+
+    mpcs = _listed(mpcs)
+    for name in mpcs or ():
+        if name not in timing.MPCS:
+            raise ConfigError(f"--mpcs {name!r}; accepted: {', '.join(timing.MPCS)}")
+    if duration is not None and not (duration > 0 and math.isfinite(duration)):
+        raise ConfigError(f"--duration must be a positive finite number, got {duration}")
+    timing.run(quick, duration, _listed(solvers), mpcs, compile_time)

@@ -109,7 +109,7 @@ def _film(scenario, choice: str, out: Path) -> None:
 @bench_app.command("loop")
 def bench_loop(seconds: float = 20.0) -> None:
     """Evaluation-loop throughput as a ratio to a bare mujoco.mj_step loop."""
-    from decentral.bench import loop_throughput
+    from decentral.benchmarks.loop import loop_throughput
 
     console.print_json(json.dumps(loop_throughput(seconds)))
 
@@ -124,7 +124,7 @@ def bench_workers(
     duration: float = 20.0,
 ) -> None:
     """Speed-up of a sweep with --workers 2 over --workers 1 (same episodes, same process)."""
-    from decentral.bench import sweep_speedup
+    from decentral.benchmarks.loop import sweep_speedup
 
     console.print_json(json.dumps(sweep_speedup(_specs(controllers), reps, duration)))
 
@@ -145,7 +145,7 @@ def bench_protocol(
     The floor: the same number of mujoco.mj_step calls on the kinematic model,
     on the same worker processes, measured right after each controller family.
     Prints JSON, then a one-line summary; takes minutes (--quick --reps 1: about one)."""
-    from decentral.bench import protocol_floor, protocol_summary
+    from decentral.benchmarks.protocol import protocol_floor, protocol_summary
 
     _check_overrides(None, reps)
     if workers < 0:

@@ -1,7 +1,7 @@
 """How fast, and how batch-independent, a learned policy's evaluation is, path by path.
 
-``python -m decentral.learned.benchmarks.policy_speed [--algo sarl] [--batch 8]`` times one control
-step's policy evaluation (normalise, network, clip) of a shipped checkpoint's first actor:
+``decentral bench policy-speed [--algo sarl] [--batch 8]`` times one control step's policy
+evaluation (normalise, network, clip) of a shipped checkpoint's first actor:
 
 * ``torch-1``: the torch module in float32 on one observation (the evaluation path before
   :class:`~decentral.learned.policy.controller.PolicyMLP`);
@@ -18,13 +18,12 @@ that never differs. Prints JSON.
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+import typer
 
 
 def _best(call: Callable[[], Any], number: int, repeat: int = 7) -> float:
@@ -103,13 +102,22 @@ def measure(algo: str = "sarl", batch: int = 8, trials: int = 200) -> dict[str, 
     }
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--algo", default="sarl", help="a learned method or NAME@SEED")
-    parser.add_argument("--batch", type=int, default=8, help="observations per batched call")
-    args = parser.parse_args(argv)
-    print(json.dumps(measure(args.algo, args.batch), indent=2))
+def policy_speed(
+    algo: Annotated[str, typer.Option(help="a learned method or NAME@SEED")] = "sarl",
+    batch: Annotated[int, typer.Option(help="observations per batched call")] = 8,
+) -> dict[str, Any]:
+    """How fast, and how batch-independent, a learned policy's evaluation is, path by path.
+    \f
+    Args:
+        algo: a learned method or ``NAME@SEED`` (its shipped checkpoint's first actor).
+        batch: observations per batched call.
 
+    Returns:
+        Microseconds per observation and the speed-up over ``torch-1`` per path, and for
+        each batched path in how many of 200 random batches a row differs from it alone.
+    """
+    from decentral.errors import ConfigError
 
-if __name__ == "__main__":
-    main()
+    if batch < 1:
+        raise ConfigError(f"--batch must be >= 1, got {batch}")
+    return measure(algo, batch)

@@ -14,7 +14,7 @@ time reaches the cap (``minutes``).
 Ours: the median ``success_at.train_time`` over the shipped checkpoints' JSON files of
 ``against`` (``sarl``: the same single agent and observation), read again at the end.
 Printed: the ratio SB3 time to success / ours, or its lower bound (SB3's training time at
-the cap / ours). Written to
+the cap / ours); ``ratio_is`` says which, and that above 1 ours is the faster. Written to
 ``out``: ``curves.csv`` and ``curves.png`` (median final distance vs training time, both
 trainers), ``race.json`` (the figures) and ``provenance.json``.
 """
@@ -264,6 +264,8 @@ def sb3_race(
         "ours_median_time_to_success_s": ours_s,
         "ours_success_times_s": mine["success_times"],
         ("ratio" if hit else "ratio_lower_bound"): sb3_s / ours_s if ours_s < math.inf else None,
+        "ratio_is": ("SB3 time to success / ours" if hit else "SB3 training time at the cap / ours")
+        + " (above 1: ours reaches nominal success sooner)",
         "wall_s": time.perf_counter() - started,
     }
     paths = write_curves(folder, run["rows"], mine)

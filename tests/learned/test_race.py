@@ -56,6 +56,7 @@ def test_a_tiny_race_writes_both_curves_and_the_ratio(monkeypatch, capsys, tmp_p
     cap = 0.1 * 60
     assert cap <= figures["sb3_train_time_s"] < cap + 10 or figures["sb3_success"]
     ours_s = figures["ours_median_time_to_success_s"]
+    assert figures["ratio_is"].startswith("SB3 ") and "/ ours" in figures["ratio_is"]
     if figures["sb3_success"]:
         assert figures["ratio"] == pytest.approx(figures["sb3_time_to_success_s"] / ours_s)
     else:

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from decentral.bench import bare_physics, controller_family
+from decentral.benchmarks.protocol import bare_physics, controller_family
 from decentral.cli import main
 from decentral.experiments.scenario import parse_scenario
 

@@ -1,16 +1,13 @@
-"""Throughput of the wheeled world against the kinematic one, in the same process.
-
-    python benchmarks/bench_wheeled.py                 # 40 s zero-command episodes, best of 3
-    python benchmarks/bench_wheeled.py --duration 10 --repeats 5
-    python benchmarks/bench_wheeled.py --skid          # also the skid-steer measurements
+"""Throughput of the wheeled world against the kinematic one, in the same process
+(``decentral bench wheeled``).
 
 Each world runs zero-command episodes (nominal condition, target p1) through the whole
 pipeline (:class:`decentral.episode.world.World`: faults, limits, simulator, observations) and is
-timed on its control steps; the best of ``--repeats`` counts (the machine may be shared).
+timed on its control steps; the best of ``repeats`` counts (the machine may be shared).
 It prints one JSON object: control steps per second of each world, their ratio
 (wheeled / kinematic) and the physics steps per control step.
 
-``--skid`` adds the measurements behind the wheeled world's tuning (``docs/simulators.md``):
+``skid`` adds the measurements behind the wheeled world's tuning (``docs/simulators.md``):
 straight-line speed, and for constant commands ``(v, omega)`` the achieved yaw rate, the
 lateral slip of ``base_link`` and the effective track implied by the side-speed
 difference, with the Panda's weight on the base (as simulated) and without it.
@@ -18,22 +15,24 @@ difference, with the Panda's weight on the base (as simulated) and without it.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import time
+from typing import Annotated, Any
 
-import numpy as np
-
-from decentral.episode.world import World
-from decentral.robot import spec
-from decentral.simulators import wheeled
-from decentral.task.targets import TARGETS
+import typer
 
 TURNS = [(v, w) for v in (0.0, 0.3, 0.6) for w in (0.3, 0.7, 1.2, 2.0)]
 
 
 def steps_per_second(simulator: str, duration: float, repeats: int) -> tuple[float, int]:
+    """Control steps per second of zero-command episodes in ``simulator`` (best of
+    ``repeats``), and its physics steps per control step."""
+    import numpy as np
+
+    from decentral.episode.world import World
+    from decentral.robot import spec
+    from decentral.task.targets import TARGETS
+
     world = World("nominal", simulator=simulator)
     steps = round(duration / world.control_dt)
     zero = {"base": np.zeros(2), "arm": np.zeros(len(spec.ARM_JOINTS))}
@@ -48,6 +47,10 @@ def steps_per_second(simulator: str, duration: float, repeats: int) -> tuple[flo
 
 
 def _turns(duration: float, **options) -> dict:
+    import numpy as np
+
+    from decentral.simulators import wheeled
+
     rows = []
     for v, w in TURNS:
         m = wheeled.steady_motion(v, w, duration, **options)
@@ -73,6 +76,10 @@ def _turns(duration: float, **options) -> dict:
 
 
 def skid(duration: float) -> dict:
+    """Straight-line speed ratios and the turns' yaw ratios and implied tracks, with the
+    arm's weight on the base and without it."""
+    from decentral.simulators import wheeled
+
     straight = {
         f"{v:g}": round(wheeled.steady_motion(v, 0.0, duration)["forward"] / v, 5)
         for v in (0.3, 0.6, 1.0)
@@ -86,16 +93,33 @@ def skid(duration: float) -> dict:
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=40.0, help="episode length [s]")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--skid", action="store_true", help="add the skid-steer measurements")
-    args = parser.parse_args()
-    kinematic, kinematic_substeps = steps_per_second("kinematic", args.duration, args.repeats)
-    physical, wheeled_substeps = steps_per_second("wheeled", args.duration, args.repeats)
+def wheeled(
+    duration: Annotated[float, typer.Option(help="episode length \\[s]")] = 40.0,
+    repeats: int = 3,
+    skid_: Annotated[bool, typer.Option("--skid", help="add the skid-steer measurements")] = False,
+) -> dict[str, Any]:
+    """Throughput of the wheeled world against the kinematic one, in the same process.
+    \f
+    Args:
+        duration: episode length [s].
+        repeats: episodes per world; the best counts.
+        skid_: add the skid-steer measurements (4 s per command).
+
+    Returns:
+        Control steps per second of each world, their ratio (wheeled / kinematic), the
+        physics steps per control step, and with ``skid_`` the skid-steer figures.
+    """
+    from decentral.errors import ConfigError
+
+    if not (duration > 0 and math.isfinite(duration)) or repeats < 1:
+        raise ConfigError(
+            f"--duration must be a positive finite number and --repeats >= 1, got "
+            f"{duration}, {repeats}"
+        )
+    kinematic, kinematic_substeps = steps_per_second("kinematic", duration, repeats)
+    physical, wheeled_substeps = steps_per_second("wheeled", duration, repeats)
     out = {
-        "duration_s": args.duration,
+        "duration_s": duration,
         "kinematic_steps_per_s": round(kinematic, 1),
         "wheeled_steps_per_s": round(physical, 1),
         "ratio": round(physical / kinematic, 3),
@@ -104,10 +128,6 @@ def main() -> None:
             "wheeled": wheeled_substeps,
         },
     }
-    if args.skid:
+    if skid_:
         out["skid"] = skid(duration=4.0)
-    print(json.dumps(out, indent=2))
-
-
-if __name__ == "__main__":
-    main()
+    return out

@@ -1,8 +1,9 @@
-"""Per-step time of the MPC controllers, per solver and path, on the paper's targets p1-p3.
+"""Per-step time of the MPC controllers, per solver and path, on the paper's targets p1-p3
+(``decentral bench mpc``, :func:`decentral.controllers.bench.mpc`).
 
-    python benchmarks/bench_mpc.py            # 5 s episodes per target
-    python benchmarks/bench_mpc.py --quick    # 2 s episodes
-    python benchmarks/bench_mpc.py --solvers rti-osqp ipopt --duration 8 --compile-time
+    decentral bench mpc            # 5 s episodes per target
+    decentral bench mpc --quick    # 2 s episodes
+    decentral bench mpc --solvers rti-osqp,ipopt --duration 8 --compile-time
 
 For every MPC (centralized; decentralized = base + arm MPC, timed together as one control
 step) and every solver -- each RTI solver twice, compiled (generated C) and interpreted
@@ -20,11 +21,10 @@ and to ipopt in the same run, and checks that both paths end at the same distanc
 
 from __future__ import annotations
 
-import argparse
 import os
-import sys
 import tempfile
 import time
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -127,17 +127,30 @@ def _label(solver: str, path: bool | None) -> str:
     return f"{solver} {'C' if path else 'interp'}"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="2 s episodes instead of 5 s")
-    parser.add_argument("--duration", type=float, default=None, help="episode length [s]")
-    parser.add_argument("--solvers", nargs="+", default=list(SOLVERS))
-    parser.add_argument("--mpcs", nargs="+", default=list(MPCS), choices=list(MPCS))
-    parser.add_argument(
-        "--compile-time", action="store_true", help="also time a build with an empty cache"
+def run(
+    quick: bool = False,
+    duration: float | None = None,
+    solvers: list[str] | None = None,
+    mpcs: list[str] | None = None,
+    compile_time_: bool = False,
+) -> None:
+    """Time every MPC of ``mpcs`` with every solver of ``solvers`` and print the table and
+    the compiled paths' ratios (see the module docstring).
+
+    Args:
+        quick: 2 s episodes instead of 5 s.
+        duration: episode length [s] (overrides ``quick``).
+        solvers: the solvers (default: :data:`SOLVERS`).
+        mpcs: the MPCs (default: both of :data:`MPCS`).
+        compile_time_: also time a build with an empty cache.
+    """
+    args = SimpleNamespace(  # the options as the table below reads them
+        duration=duration,
+        solvers=list(solvers or SOLVERS),
+        mpcs=list(mpcs or MPCS),
+        compile_time=compile_time_,
     )
-    args = parser.parse_args(argv)
-    duration = args.duration or (2.0 if args.quick else 5.0)
+    duration = args.duration or (2.0 if quick else 5.0)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"MPC per-step time, nominal, targets p1-p3, {duration:g} s each; "
@@ -214,8 +227,3 @@ def main(argv: list[str] | None = None) -> int:
                 f"{a['step_cpu_p95']:.2f}), feedback {b['feedback_cpu']:.3f} vs "
                 f"{a['feedback_cpu']:.3f} ms; final distances differ by at most {gap:.1e} m"
             )
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

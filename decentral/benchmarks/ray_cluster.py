@@ -1,6 +1,5 @@
-"""A sweep on a two-node Ray cluster against the local process pool, in one process.
-
-    python benchmarks/bench_ray_cluster.py [--reps 3] [--duration 10]
+"""A sweep on a two-node Ray cluster against the local process pool, in one process
+(``decentral bench ray-cluster [--reps 3] [--duration 10]``).
 
 Brings up ``ray.cluster_utils.Cluster`` on this machine (a head and one worker node, 1 CPU
 each), runs the same sweep through ``--backend ray --address`` (decentral shipped through
@@ -17,30 +16,39 @@ Ray's default.
 
 from __future__ import annotations
 
-import argparse
 import os
 import tempfile
 import time
 from pathlib import Path
 
-import decentral as dc
-from decentral.experiments.scenario import parse_scenario
-
 CONTROLLERS = ["ikpi-centralized", "ikpi-decentralized"]
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reps", type=int, default=3)
-    parser.add_argument("--duration", type=float, default=10.0)
-    parser.add_argument("--ray-niceness", type=int, default=0)
-    args = parser.parse_args()
-    os.environ["RAY_worker_niceness"] = str(args.ray_niceness)  # noqa: SIM112 (Ray's name)
-    from ray.cluster_utils import Cluster
+def ray_cluster(reps: int = 3, duration: float = 10.0, ray_niceness: int = 0) -> str:
+    """A sweep on a two-node Ray cluster against a local pool of 2: wall times, Ray / local.
+    \f
+    Args:
+        reps: repetitions per target (3 targets, 2 conditions, 2 IK-PI controllers).
+        duration: episode length [s].
+        ray_niceness: the Ray workers' niceness (Ray's own default is 15).
+
+    Returns:
+        One line: the episodes, both wall times, their ratio (Ray / local) and whether
+        both wrote identical episode files.
+    """
+    import decentral as dc
+    from decentral.errors import ConfigError
+    from decentral.experiments.scenario import parse_scenario
+
+    os.environ["RAY_worker_niceness"] = str(ray_niceness)  # noqa: SIM112 (Ray's name)
+    try:
+        from ray.cluster_utils import Cluster
+    except ImportError:
+        raise ConfigError('bench ray-cluster needs Ray: pip install "decentral[ray]"') from None
 
     scenario = parse_scenario(
         f'name = "ray-bench"\ntargets = ["p1", "p2", "p3"]\nconditions = ["nominal", '
-        f'"disabled_arm"]\nrepetitions = {args.reps}\nduration = {args.duration}\n'
+        f'"disabled_arm"]\nrepetitions = {reps}\nduration = {duration}\n'
     )
     episodes = len(scenario.episodes(CONTROLLERS))
     cluster = Cluster(
@@ -64,11 +72,7 @@ def main() -> None:
             )
     finally:
         cluster.shutdown()
-    print(
-        f"{episodes} episodes of {args.duration:g} s: 2 Ray nodes {ray_s:.1f} s, local pool "
+    return (
+        f"{episodes} episodes of {duration:g} s: 2 Ray nodes {ray_s:.1f} s, local pool "
         f"of 2 {local_s:.1f} s; ratio {ray_s / local_s:.2f}; identical files: {bool(same)}"
     )
-
-
-if __name__ == "__main__":
-    main()

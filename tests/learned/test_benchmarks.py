@@ -1,0 +1,56 @@
+"""``decentral bench learning`` and ``decentral bench policy-speed``: their plumbing, small."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import pytest
+
+from decentral.cli import main
+from decentral.learned.benchmarks import learning, policy_speed
+
+
+def _cli(monkeypatch, capsys, *args):
+    monkeypatch.setattr(sys, "argv", ["decentral", *args])
+    code = 0
+    try:
+        main()
+    except SystemExit as exc:
+        code = exc.code or 0
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_policy_speed_prints_each_path(monkeypatch, capsys):
+    def once(call, number, repeat=7):  # each path called once: the plumbing, not the timing
+        call()
+        return 1e-6
+
+    monkeypatch.setattr(policy_speed, "_best", once)
+    code, out, err = _cli(monkeypatch, capsys, "bench", "policy-speed", "--batch", "1")
+    assert code == 0, err
+    figures = json.loads(out)
+    assert set(figures["per_observation_us"]) == {"torch-1", "numpy-1"}  # batch 1: same names
+    assert figures["batches_with_a_row_that_differs_from_it_alone"]["of"] == 200
+    assert figures["batches_with_a_row_that_differs_from_it_alone"]["numpy-1 row by row"] == 0
+
+
+def test_learning_shipped_evaluates_each_shipped_policy(monkeypatch, capsys):
+    seen = []
+    monkeypatch.setattr(learning, "report", lambda label, controllers: seen.append(label))
+    code, _, err = _cli(monkeypatch, capsys, "bench", "learning", "--shipped", "--algos", "sarl")
+    assert code == 0, err
+    assert seen == ["sarl"]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("learning", "--algos", "dqn"), "--algos 'dqn'; accepted: sarl, marl-global"),
+        (("policy-speed", "--batch", "0"), "--batch must be >= 1, got 0"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(monkeypatch, capsys, args, message):
+    code, _, err = _cli(monkeypatch, capsys, "bench", *args)
+    assert code == 2 and err.count("\n") == 1 and message in err, err
