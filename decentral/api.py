@@ -277,18 +277,32 @@ def load_results(out: str | Path) -> Any:
     (key, controller, condition, target_label, target_x/y/z, repetition, seed, duration,
     control_dt, success_tol, status, reason), every metric and controller statistic a
     column."""
+    return load_frame(check_results(out))
+
+
+def check_results(out: str | Path) -> Path:
+    """``out`` as a :class:`Path` if it is a results folder (it holds an ``episodes/``
+    folder), else a one-line :class:`ConfigError` saying what it is not.
+
+    Args:
+        out: the folder a sweep wrote (``decentral sweep --out``, ``dc.sweep(out=...)``).
+
+    Returns:
+        ``Path(out)``.
+    """
     path = Path(out)
     if not path.exists():
         raise ConfigError(f"results folder {str(path)!r} does not exist")
     if not has_episodes(path):
         raise ConfigError(f"{str(path)!r} holds no episodes/ folder; is it a results folder?")
-    return load_frame(path)
+    return path
 
 
 __all__ = [
     "SweepPlan",
     "as_team",
     "build_team",
+    "check_results",
     "load_results",
     "plan_sweep",
     "resolve_controllers",
