@@ -181,15 +181,9 @@ def plan_sweep(
             get_condition(name)
         changes["conditions"] = tuple(dict.fromkeys(c.strip() for c in conditions))
     if duration is not None:
-        if not (isinstance(duration, (int, float)) and 0 < duration <= 3600):
-            raise ConfigError(f"duration must be in (0, 3600] s, got {duration}")
-        if isinstance(duration, float) and not math.isfinite(duration):
-            raise ConfigError(f"duration must be finite, got {duration}")
-        changes["duration"] = float(duration)
+        changes["duration"] = check_duration(duration)
     if repetitions is not None:
-        if isinstance(repetitions, bool) or not isinstance(repetitions, int) or repetitions < 1:
-            raise ConfigError(f"repetitions must be an integer >= 1, got {repetitions}")
-        changes["repetitions"] = repetitions
+        changes["repetitions"] = check_repetitions(repetitions)
     if dynamics is not None:
         changes["dynamics"] = check_dynamics(dynamics)
     if changes:
@@ -208,6 +202,39 @@ def plan_sweep(
         "dynamics": scn.dynamics,
     }
     return SweepPlan(scn, names, specs, config)
+
+
+def check_duration(duration: Any, name: str = "duration") -> float:
+    """A sweep's episode length: ``duration`` [s] as a float if it is a number in (0, 3600],
+    else a one-line :class:`ConfigError`.
+
+    Args:
+        duration: the value given.
+        name: what the message calls it (the CLI: ``"--duration"``).
+
+    Returns:
+        ``float(duration)``.
+    """
+    if not (isinstance(duration, (int, float)) and 0 < duration <= 3600):
+        raise ConfigError(f"{name} must be in (0, 3600] s, got {duration}")
+    if isinstance(duration, float) and not math.isfinite(duration):
+        raise ConfigError(f"{name} must be finite, got {duration}")
+    return float(duration)
+
+
+def check_repetitions(repetitions: Any, name: str = "repetitions") -> int:
+    """A sweep's repetitions per target: an integer >= 1, else a one-line :class:`ConfigError`.
+
+    Args:
+        repetitions: the value given.
+        name: what the message calls it (the CLI: ``"--reps"``).
+
+    Returns:
+        ``repetitions``.
+    """
+    if isinstance(repetitions, bool) or not isinstance(repetitions, int) or repetitions < 1:
+        raise ConfigError(f"{name} must be an integer >= 1, got {repetitions}")
+    return repetitions
 
 
 def sweep(
@@ -302,6 +329,8 @@ __all__ = [
     "SweepPlan",
     "as_team",
     "build_team",
+    "check_duration",
+    "check_repetitions",
     "check_results",
     "load_results",
     "plan_sweep",

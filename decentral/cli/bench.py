@@ -126,6 +126,7 @@ def bench_workers(
     """Speed-up of a sweep with --workers 2 over --workers 1 (same episodes, same process)."""
     from decentral.benchmarks.loop import sweep_speedup
 
+    _check_overrides(duration, reps)
     console.print_json(json.dumps(sweep_speedup(_specs(controllers), reps, duration)))
 
 

@@ -53,10 +53,13 @@ _CONTROLLERS_HELP = (
 
 
 def _check_overrides(duration: float | None, reps: int | None) -> None:
+    """A sweep's ``--duration`` and ``--reps``, checked as the API checks them."""
+    from decentral.api import check_duration, check_repetitions
+
     if duration is not None:
-        _positive(duration, "--duration")
-    if reps is not None and reps < 1:
-        raise ConfigError(f"--reps must be >= 1, got {reps}")
+        check_duration(duration, "--duration")
+    if reps is not None:
+        check_repetitions(reps, "--reps")
 
 
 #: the benchmarks' controller option (one declaration for every bench command that takes it)

@@ -28,7 +28,7 @@ def _cli(monkeypatch, capsys, *args):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (("--reps", "0"), "--reps must be >= 1"),
+        (("--reps", "0"), "--reps must be an integer >= 1"),
         (("--workers", "-1"), "--workers must be >= 1 (0 = all cores)"),
         (("-c", "mpc-centralised"), "unknown controller 'mpc-centralised'"),
         (("-c", "base=ikpi-base"), "gives no controller for arm"),
