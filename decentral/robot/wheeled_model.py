@@ -18,7 +18,7 @@ Built from the same composed URDF and the same MjSpec helpers as
   (:data:`ARM_TORQUE_LIMIT`), so ``actuator_force`` reports the torque applied.
 
 Every tuned number is in :class:`ContactParams`; ``docs/simulators.md`` gives the
-measurement behind each (``benchmarks/bench_wheeled.py --skid`` repeats them).
+measurement behind each (``decentral bench wheeled --skid`` repeats them).
 """
 
 from __future__ import annotations
