@@ -181,15 +181,9 @@ def plan_sweep(
             get_condition(name)
         changes["conditions"] = tuple(dict.fromkeys(c.strip() for c in conditions))
     if duration is not None:
-        if not (isinstance(duration, (int, float)) and 0 < duration <= 3600):
-            raise ConfigError(f"duration must be in (0, 3600] s, got {duration}")
-        if isinstance(duration, float) and not math.isfinite(duration):
-            raise ConfigError(f"duration must be finite, got {duration}")
-        changes["duration"] = float(duration)
+        changes["duration"] = check_duration(duration)
     if repetitions is not None:
-        if isinstance(repetitions, bool) or not isinstance(repetitions, int) or repetitions < 1:
-            raise ConfigError(f"repetitions must be an integer >= 1, got {repetitions}")
-        changes["repetitions"] = repetitions
+        changes["repetitions"] = check_repetitions(repetitions)
     if dynamics is not None:
         changes["dynamics"] = check_dynamics(dynamics)
     if changes:
@@ -208,6 +202,39 @@ def plan_sweep(
         "dynamics": scn.dynamics,
     }
     return SweepPlan(scn, names, specs, config)
+
+
+def check_duration(duration: Any, name: str = "duration") -> float:
+    """A sweep's episode length: ``duration`` [s] as a float if it is a number in (0, 3600],
+    else a one-line :class:`ConfigError`.
+
+    Args:
+        duration: the value given.
+        name: what the message calls it (the CLI: ``"--duration"``).
+
+    Returns:
+        ``float(duration)``.
+    """
+    if not (isinstance(duration, (int, float)) and 0 < duration <= 3600):
+        raise ConfigError(f"{name} must be in (0, 3600] s, got {duration}")
+    if isinstance(duration, float) and not math.isfinite(duration):
+        raise ConfigError(f"{name} must be finite, got {duration}")
+    return float(duration)
+
+
+def check_repetitions(repetitions: Any, name: str = "repetitions") -> int:
+    """A sweep's repetitions per target: an integer >= 1, else a one-line :class:`ConfigError`.
+
+    Args:
+        repetitions: the value given.
+        name: what the message calls it (the CLI: ``"--reps"``).
+
+    Returns:
+        ``repetitions``.
+    """
+    if isinstance(repetitions, bool) or not isinstance(repetitions, int) or repetitions < 1:
+        raise ConfigError(f"{name} must be an integer >= 1, got {repetitions}")
+    return repetitions
 
 
 def sweep(
@@ -277,18 +304,34 @@ def load_results(out: str | Path) -> Any:
     (key, controller, condition, target_label, target_x/y/z, repetition, seed, duration,
     control_dt, success_tol, status, reason), every metric and controller statistic a
     column."""
+    return load_frame(check_results(out))
+
+
+def check_results(out: str | Path) -> Path:
+    """``out`` as a :class:`Path` if it is a results folder (it holds an ``episodes/``
+    folder), else a one-line :class:`ConfigError` saying what it is not.
+
+    Args:
+        out: the folder a sweep wrote (``decentral sweep --out``, ``dc.sweep(out=...)``).
+
+    Returns:
+        ``Path(out)``.
+    """
     path = Path(out)
     if not path.exists():
         raise ConfigError(f"results folder {str(path)!r} does not exist")
     if not has_episodes(path):
         raise ConfigError(f"{str(path)!r} holds no episodes/ folder; is it a results folder?")
-    return load_frame(path)
+    return path
 
 
 __all__ = [
     "SweepPlan",
     "as_team",
     "build_team",
+    "check_duration",
+    "check_repetitions",
+    "check_results",
     "load_results",
     "plan_sweep",
     "resolve_controllers",

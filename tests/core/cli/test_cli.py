@@ -79,9 +79,11 @@ def test_sweep_prints_a_summary_and_resumes(monkeypatch, capsys, tmp_path):
         (("run", "-c", "ikpi-centralized", "--out", "/proc/forbidden"), "not writable"),
         (("export", "sdf", "x.sdf"), "unknown export kind"),
         (("train", "dqn"), "unknown algorithm 'dqn'"),
-        (("bench", "paper", "--reps", "0"), "--reps must be >= 1"),
-        (("sweep", "quick", "--reps", "0"), "--reps must be >= 1"),
+        (("bench", "paper", "--reps", "0"), "--reps must be an integer >= 1"),
+        (("sweep", "quick", "--reps", "0"), "--reps must be an integer >= 1"),
         (("sweep", "quick", "--duration", "0"), "--duration must be"),
+        (("sweep", "quick", "--duration", "4000"), "--duration must be in (0, 3600] s"),
+        (("bench", "workers", "--reps", "0"), "--reps must be an integer >= 1"),
         (("sweep", "quick", "-c", "ikpi-centralised"), "unknown controller 'ikpi-centralised'"),
         (("sweep", "quick", "--conditions", "nominal,disabled-arm"), "unknown condition"),
         (("bench", "paper", "-c", "mpc-centralised"), "unknown controller 'mpc-centralised'"),
@@ -116,12 +118,17 @@ def test_plug_ins_add_commands_and_benchmarks(monkeypatch, capsys):
     from typer.testing import CliRunner
 
     from decentral import cli
+    from decentral.cli import root as cli_root
 
     points = {
         cli.CLI_GROUP: [EntryPoint("hello", "plugins:register_hello", cli.CLI_GROUP)],
-        cli.BENCHMARK_GROUP: [EntryPoint("tiny", "plugins:tiny_bench", cli.BENCHMARK_GROUP)],
+        cli.BENCHMARK_GROUP: [
+            EntryPoint("tiny", "plugins:tiny_bench", cli.BENCHMARK_GROUP),
+            EntryPoint("text", "plugins:text_bench", cli.BENCHMARK_GROUP),
+            EntryPoint("printing", "plugins:printing_bench", cli.BENCHMARK_GROUP),
+        ],
     }
-    monkeypatch.setattr(cli, "_entry_points", lambda group: points[group])
+    monkeypatch.setattr(cli_root, "_entry_points", lambda group: points[group])
     root, bench = typer.Typer(), typer.Typer(help="benchmarks")
     root.add_typer(bench, name="bench")
     cli.load_plugins(root, bench)
@@ -131,6 +138,9 @@ def test_plug_ins_add_commands_and_benchmarks(monkeypatch, capsys):
     done = runner.invoke(root, ["bench", "tiny", "--repeats", "5"])
     assert done.exit_code == 0 and json.loads(done.output) == {"repeats": 5, "ratio": 1.0}
     assert "A benchmark plug-in" in runner.invoke(root, ["bench", "tiny", "--help"]).output
+    # a str is printed as text, None as nothing: that benchmark printed its own figures
+    assert runner.invoke(root, ["bench", "text", "--name", "x"]).output == "hello x: ratio 1.0\n"
+    assert runner.invoke(root, ["bench", "printing"]).output == "printed: ratio 1.0\n"
 
 
 def test_a_plug_in_that_fails_to_load_is_one_warning_line(tmp_path):
@@ -300,7 +310,7 @@ def test_train_help_says_what_the_defaults_reproduce(monkeypatch, capsys):
 def test_docs_builds_with_the_script_and_prints_index_html(monkeypatch, capsys, tmp_path):
     import webbrowser
 
-    from decentral import cli
+    from decentral.cli import docs_cmd as cli
 
     script = tmp_path / "scripts" / "build_docs.sh"
     script.parent.mkdir()
@@ -320,10 +330,11 @@ def test_docs_builds_with_the_script_and_prints_index_html(monkeypatch, capsys, 
 
 
 def test_docs_after_a_plain_install_finds_the_checkout_it_runs_in(monkeypatch, tmp_path):
-    from decentral import cli
+    from decentral.cli import docs_cmd as cli
 
     # a non-editable install: the package lies in site-packages, away from any checkout
-    monkeypatch.setattr(cli, "__file__", str(tmp_path / "site" / "decentral" / "cli" / "__init__.py"))
+    installed = tmp_path / "site" / "decentral" / "cli" / "docs_cmd.py"
+    monkeypatch.setattr(cli, "__file__", str(installed))
     checkout = tmp_path / "clone"
     (checkout / "scripts").mkdir(parents=True)
     (checkout / "docs" / "tutorials").mkdir(parents=True)
