@@ -36,8 +36,8 @@ def _controller_name(algo: str, family: str | None) -> str:
 def check_seed(algo: str, seed: int, family: str | None = None) -> list[str]:
     """What differs between a shipped seed's recorded evaluation of its kept snapshot and
     the same evaluation today (empty: none)."""
-    from decentral.learned.policy.checkpoint import shipped_path
     from decentral.learned.policy import controller as policy
+    from decentral.learned.policy.checkpoint import shipped_path
     from decentral.learned.policy.evaluate import eval_targets, evaluate
 
     record = json.loads(shipped_path(algo, seed, family, ".json").read_text())

@@ -12,8 +12,10 @@ MAPPO clips each actor's probability ratio separately and sums the surrogate los
 advantage is shared because the reward is. The agents' actors are separate networks, so the
 paper's one-hot agent id (needed there for parameter sharing) is not needed here.
 
+The networks and the running statistics are the model's (:mod:`decentral.learned.model.networks`).
 Observation normalisation is one running mean / variance over the global state; each actor's
-checkpoint stores the slice for its own layout (see :mod:`decentral.learned.policy.checkpoint`).
+checkpoint stores the slice for its own layout (:mod:`decentral.learned.algorithms.snapshot`
+writes it, :mod:`decentral.learned.policy.checkpoint` reads it).
 The loop follows CleanRL's ``ppo_continuous_action.py``; each hyperparameter is a documented
 field of :class:`PPOConfig`.
 """
@@ -38,7 +40,7 @@ from decentral.learned.model.batched import (
     RewardConfig,
     signal_slices,
 )
-from decentral.robot import LIMITS
+from decentral.learned.model.networks import Actor, RunningMeanStd, mlp
 from decentral.task.reach import SUCCESS_TOL
 
 #: algorithm -> actors as (agents driven, observation set)
@@ -127,54 +129,6 @@ class PPOConfig:
         return self.batch_size // self.num_minibatches
 
 
-def mlp(sizes: list[int], out_std: float) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for i in range(len(sizes) - 1):
-        linear = nn.Linear(sizes[i], sizes[i + 1])
-        last = i == len(sizes) - 2
-        nn.init.orthogonal_(linear.weight, out_std if last else np.sqrt(2))
-        nn.init.zeros_(linear.bias)
-        layers.append(linear)
-        if not last:
-            layers.append(nn.Tanh())
-    return nn.Sequential(*layers)
-
-
-class Actor(nn.Module):
-    """A Gaussian policy for some agents from one observation layout."""
-
-    def __init__(self, obs_size: int, action_size: int, hidden, init_log_std: float) -> None:
-        super().__init__()
-        self.mean = mlp([obs_size, *hidden, action_size], out_std=0.01)
-        self.log_std = nn.Parameter(torch.full((action_size,), float(init_log_std)))
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.mean(obs)
-
-    def dist(self, obs: torch.Tensor) -> torch.distributions.Normal:
-        mean = self.mean(obs)
-        return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
-
-
-class RunningMeanStd:
-    """Running mean and variance (parallel-update formula), as CleanRL's wrappers use."""
-
-    def __init__(self, size: int | tuple = ()) -> None:
-        self.mean = torch.zeros(size, dtype=torch.float64)
-        self.var = torch.ones(size, dtype=torch.float64)
-        self.count = 1e-4
-
-    def update(self, x: torch.Tensor) -> None:
-        x = x.double()
-        b_mean, b_var, b_count = x.mean(0), x.var(0, unbiased=False), x.shape[0]
-        delta = b_mean - self.mean
-        total = self.count + b_count
-        self.mean = self.mean + delta * b_count / total
-        m2 = self.var * self.count + b_var * b_count + delta**2 * self.count * b_count / total
-        self.var = m2 / total
-        self.count = total
-
-
 @dataclass
 class ActorSpec:
     """One actor of a method: who it drives, what it sees, where that sits in the state."""
@@ -184,17 +138,6 @@ class ActorSpec:
     layout: list[tuple[str, int]]
     obs_index: torch.Tensor
     action_index: torch.Tensor
-
-
-def action_scale(agents: tuple[str, ...], arm_action_scale: float) -> np.ndarray:
-    """Normalised action -> command units for ``agents`` (base velocity box, arm scale)."""
-    parts = []
-    for agent in agents:
-        if agent == "base":
-            parts.append(np.asarray(LIMITS.base_velocity, dtype=float))
-        else:
-            parts.append(np.full(7, float(arm_action_scale)))
-    return np.concatenate(parts)
 
 
 def actor_specs(algo: str, observation_set: str | None = None) -> list[ActorSpec]:

@@ -20,8 +20,9 @@ from decentral.errors import ConfigError
 from decentral.experiments.provenance import provenance
 from decentral.fingerprint import fingerprint
 from decentral.learned.algorithms.ppo import ALGOS, PPOConfig, TrainResult, learn
+from decentral.learned.algorithms.snapshot import checkpoint_payload, save_checkpoint
 from decentral.learned.model.batched import ModelConfig, RewardConfig
-from decentral.learned.policy.checkpoint import config_dict, save_checkpoint
+from decentral.learned.policy.checkpoint import config_dict
 from decentral.task.reach import SUCCESS_TOL
 
 #: fraction of training episodes with the arm disabled when ``train_under_faults`` is set
@@ -176,7 +177,6 @@ def _jsonable(value: Any) -> Any:
 
 
 def _mujoco_eval(partial: TrainResult, seed: int) -> dict[str, Any]:
-    from decentral.learned.policy.checkpoint import checkpoint_payload
     from decentral.learned.policy.controller import PolicyController
     from decentral.learned.policy.evaluate import eval_targets, evaluate
 

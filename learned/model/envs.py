@@ -27,8 +27,8 @@ from decentral.control.observability import SIGNALS, get_observation_set
 from decentral.episode.world import World
 from decentral.errors import SimulationError
 from decentral.faults.conditions import get_condition
-from decentral.learned.algorithms.ppo import action_scale
 from decentral.learned.model.batched import SIGNAL_ORDER, ModelConfig
+from decentral.learned.model.networks import action_scale
 from decentral.task.reach import RewardConfig, reach_reward
 
 ENV_ID = "decentral/Reach-v0"

@@ -3,7 +3,8 @@
 A checkpoint (``torch.save`` of plain tensors, lists and strings; loaded with
 ``weights_only=True``) holds, for each actor, the agents it drives, the observation set and
 its flat layout ``[(signal, size), ...]``, the normaliser's mean and variance for exactly that
-layout, the action scale (normalised action -> command units) and the network weights.
+layout, the action scale (normalised action -> command units) and the network weights
+(:mod:`decentral.learned.algorithms.snapshot` writes one from a training result).
 Loading compares the stored layout with the observation set registered now, so a policy can
 never silently read a vector laid out differently from the one it was trained on; any problem
 raises :class:`decentral.errors.CheckpointError` with a one-line message.
@@ -20,7 +21,7 @@ import torch
 
 from decentral.control.observability import get_observation_set
 from decentral.errors import CheckpointError, ConfigError
-from decentral.learned.algorithms.ppo import Actor, TrainResult, action_scale
+from decentral.learned.model.networks import Actor
 
 FORMAT = "decentral-policy"
 VERSION = 1
@@ -43,50 +44,6 @@ _ACTOR_KEYS = (
 def config_dict(config: Any) -> dict[str, Any]:
     """A JSON-compatible dict of a (nested) config dataclass."""
     return json.loads(json.dumps(dataclasses.asdict(config)))
-
-
-def checkpoint_payload(result: TrainResult) -> dict[str, Any]:
-    cfg = result.config
-    actors = []
-    for spec, actor in zip(result.specs, result.actors, strict=True):
-        index = spec.obs_index
-        if cfg.normalize_obs:
-            mean = result.obs_rms.mean[index].float().clone()
-            var = result.obs_rms.var[index].float().clone()
-        else:
-            mean, var = torch.zeros(len(index)), torch.ones(len(index)) - 1e-8
-        actors.append(
-            {
-                "agents": list(spec.agents),
-                "observation_set": spec.observation_set,
-                "layout": [[name, int(size)] for name, size in spec.layout],
-                "obs_mean": mean,
-                "obs_var": var,
-                "obs_clip": float(cfg.obs_clip),
-                "hidden": list(cfg.hidden),
-                "action_scale": torch.tensor(
-                    action_scale(spec.agents, cfg.model.arm_action_scale), dtype=torch.float32
-                ),
-                "state_dict": {k: v.detach().clone() for k, v in actor.state_dict().items()},
-            }
-        )
-    return {
-        "format": FORMAT,
-        "version": VERSION,
-        "algo": cfg.algo,
-        "seed": int(cfg.seed),
-        "config": json.dumps(config_dict(cfg)),
-        "steps": int(result.steps),
-        "wall_time": float(result.wall_time),
-        "actors": actors,
-    }
-
-
-def save_checkpoint(result: TrainResult, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(checkpoint_payload(result), path)
-    return path
 
 
 def shipped_dir(algo: str, family: str | None = None) -> Path:

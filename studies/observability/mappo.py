@@ -31,7 +31,8 @@ import torch
 from torch import nn
 
 from decentral.errors import ConfigError
-from decentral.learned.algorithms.ppo import RunningMeanStd, clipped_surrogate, gae, mlp, value_loss
+from decentral.learned.algorithms.ppo import clipped_surrogate, gae, value_loss
+from decentral.learned.model.networks import RunningMeanStd, mlp
 from decentral.studies.observability.tasks import MultiAgentTask
 
 

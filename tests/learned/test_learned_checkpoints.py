@@ -10,8 +10,8 @@ from decentral.controllers.ikpi import ArmIKPI
 from decentral.episode.runner import run_episode
 from decentral.episode.world import World
 from decentral.errors import CheckpointError
-from decentral.learned.policy.checkpoint import DEFAULT_SEED, load_checkpoint, shipped_path
 from decentral.learned.policy import controller as policy
+from decentral.learned.policy.checkpoint import DEFAULT_SEED, load_checkpoint, shipped_path
 
 
 def _signals():

@@ -14,8 +14,8 @@ from decentral.experiments.jobs import run_spec
 from decentral.experiments.results import open_results, write_episode
 from decentral.experiments.scenario import parse_scenario
 from decentral.experiments.sweep import run_sweep
-from decentral.learned.policy.checkpoint import shipped_path
 from decentral.learned.policy import controller as policy
+from decentral.learned.policy.checkpoint import shipped_path
 
 #: sarl and marl-partial, nominal and a fault, two targets: 8 short episodes
 SCENARIO = parse_scenario(
