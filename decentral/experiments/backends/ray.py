@@ -165,17 +165,33 @@ _REQUIREMENT = re.compile(r"\s*([A-Za-z0-9][A-Za-z0-9._-]*)\s*(\[[^\]]*\])?\s*([
 _EXTRA = re.compile(r"""extra\s*==\s*['"]([^'"]+)['"]""")
 
 
+def _own_extras(dist: Distribution, extras: Sequence[str]) -> set[str]:
+    """``extras`` and the extras of ``dist`` they name in turn (``marl = ["decentral[x]"]``)."""
+    own, wanted, grew = _normalize(dist.metadata["Name"]), set(extras), True
+    while grew:
+        grew = False
+        for requirement in dist.requires or ():
+            match = _REQUIREMENT.match(requirement)
+            extra = _EXTRA.search(match[4] or "") if match else None
+            if extra and extra[1] in wanted and match[2] and _normalize(match[1]) == own:
+                named = {e.strip() for e in match[2].strip("[]").split(",")} - wanted
+                wanted |= named
+                grew = grew or bool(named)
+    return wanted
+
+
 def _pins(dists: Sequence[Distribution], extras: Sequence[str] = ()) -> list[str]:
     """``name==version`` for every requirement of ``dists`` installed here: the base ones
     and those of the named ``extras`` (requirements not installed here are not pinned)."""
     pins: dict[str, str] = {}
     for dist in dists:
+        wanted = _own_extras(dist, extras)
         for requirement in dist.requires or ():
             match = _REQUIREMENT.match(requirement)
             if not match:
                 continue
             extra = _EXTRA.search(match[4] or "")
-            if extra and extra[1] not in extras:
+            if extra and extra[1] not in wanted:
                 continue
             name = match[1]
             if _normalize(name) in _NOT_PINNED:
