@@ -5,8 +5,9 @@ became ``_v4`` in mpe2 1.2, ``pursuit_v5`` became ``_v6`` in PettingZoo 1.28, wh
 refuses the old name). The tasks here are defined by their dynamics, rewards and resets, which
 those renames left alone when called with the arguments below; each entry names the module
 and the extra arguments that keep it the task the study describes. The tested package
-ranges are the ``marl`` extra's bounds in ``pyproject.toml``; ``tests/test_upstream.py``
-checks that the installed versions lie inside them and that the module found is one of ours.
+ranges are the ``observability-study`` extra's bounds in ``pyproject.toml``;
+``tests/studies/test_upstream.py`` checks that the installed versions lie inside them and
+that the module found is one of ours.
 """
 
 from __future__ import annotations
@@ -75,8 +76,8 @@ def find_env_module(candidates: tuple[EnvModule, ...]) -> tuple[Any, EnvModule]:
             continue
     names = ", ".join(e.name for e in candidates)
     raise ConfigError(
-        f"none of {names} could be imported; install the tested versions with "
-        "pip install 'decentral[marl]' (or -c constraints/ci.txt for the exact ones)"
+        f"none of {names} could be imported; install the tested versions with pip install "
+        "'decentral[observability-study]' (or -c constraints/ci.txt for the exact ones)"
     )
 
 

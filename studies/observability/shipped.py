@@ -1,0 +1,63 @@
+"""The observability study's shipped tables as shipped results (``decentral.shipped`` entry
+point ``observability``).
+
+The runs ship their curves and summaries, not their policies (``docs/data/observability/
+TASK/runs``): what can be checked without training again is that the tables beside them
+(``final.csv``, ``curves.csv``) are exactly what
+:func:`decentral.studies.observability.results.aggregate` makes of those runs today.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+
+from decentral.experiments.shipped import Shipped
+
+#: the tasks whose tables ship under ``docs/data/observability``
+TASKS = ("simple-spread", "pursuit", "reach")
+
+
+def _checker(task: str) -> Callable[[int, int], list[str]]:
+    def check(sample: int, seed: int) -> list[str]:
+        import shutil
+        import tempfile
+        from pathlib import Path
+
+        from decentral.experiments.shipped import DATA_DIR
+        from decentral.studies.observability.results import aggregate
+
+        shipped = DATA_DIR / "observability" / task
+        # the sweep's own order of settings (the table's row order)
+        settings = json.loads((shipped / "provenance.json").read_text())["config"]["settings"]
+        with tempfile.TemporaryDirectory() as tmp:
+            folder = Path(tmp) / task
+            shutil.copytree(shipped / "runs", folder)
+            aggregate(tmp, task, settings)
+            return [
+                f"observability/{task}/{name} is not what its runs give"
+                for name in ("final.csv", "curves.csv")
+                if (folder / name).read_text() != (shipped / name).read_text()
+            ]
+
+    return check
+
+
+def shipped_results() -> list[Shipped]:
+    """The study's shipped tables, one per task, each checked against its shipped runs.
+
+    Returns:
+        One :class:`~decentral.experiments.shipped.Shipped` per task of :data:`TASKS`.
+    """
+    return [
+        Shipped(
+            name=f"observability-{task}",
+            description=f"the observability study on {task}: final table and curves",
+            regenerate=(
+                f"decentral bench observability {task} --out runs/observability, then "
+                "python scripts/ship_observability.py (hours: 5 seeds per setting)"
+            ),
+            check=_checker(task),
+        )
+        for task in TASKS
+    ]
