@@ -1,11 +1,11 @@
 """MAPPO for discrete-action benchmark tasks: one actor shared by every agent, one
 centralized critic on the global state.
 
-The same algorithm as the robot's
-(:mod:`decentral.learned.algorithms.ppo`), extended, not copied: the
-advantage estimate (:func:`~decentral.learned.algorithms.ppo.gae`), the clipped surrogate
-(:func:`~decentral.learned.algorithms.ppo.clipped_surrogate`), the value loss, the running
-normalisation and the network builder are that module's. What differs:
+The same algorithm as the robot's (:mod:`decentral.learned.algorithms.ppo`), extended, not
+copied: the advantage estimate (:func:`~decentral.learned.algorithms.ppo.gae`), the clipped
+surrogate (:func:`~decentral.learned.algorithms.ppo.clipped_surrogate`) and the value loss
+are that module's, the running normalisation and the network builder the model's
+(:mod:`decentral.learned.model.networks`). What differs:
 
 * actions are categorical (``num_actions`` logits), not Gaussian;
 * the N agents share the actor's parameters (Yu et al.'s MAPPO); each sees only its own

@@ -11,7 +11,8 @@ implementations of the same task:
   own ``Pursuit`` class (``pursuit_base``) draws every reset, and the package's generator of
   each environment draws the evaders' random moves, in the package's order; the moves,
   catches, rewards and observations are written out again, vectorized over environments and
-  agents. ``tests/test_pursuit.py`` checks it against ``parallel_env`` step for step.
+  agents. ``tests/studies/test_pursuit.py`` checks it against ``parallel_env`` step for
+  step.
 
 Why a twin: ``parallel_env`` steps about 70-90 times a second on one core whatever the
 wrapper (the bare ``Pursuit`` class is barely faster): the package recomputes every pursuer's

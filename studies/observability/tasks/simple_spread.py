@@ -9,7 +9,7 @@ Two implementations of the same task:
   :func:`observe_k_nearest` (the wrapper :func:`evaluate_package` evaluates on);
 * the **twin** -- :class:`BatchedSpread`, E environments stepped at once in torch (float64),
   the package's reset distribution, dynamics and rewards written out again for training;
-  ``tests/test_simple_spread.py`` checks it against the package step for step.
+  ``tests/studies/test_simple_spread.py`` checks it against the package step for step.
 
 Observation of agent i (``obs_size = 4 + 2N + 2k``; :func:`observation_layout`)::
 
