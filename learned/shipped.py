@@ -36,8 +36,8 @@ def _controller_name(algo: str, family: str | None) -> str:
 def check_seed(algo: str, seed: int, family: str | None = None) -> list[str]:
     """What differs between a shipped seed's recorded evaluation of its kept snapshot and
     the same evaluation today (empty: none)."""
-    from decentral.learned.policy.checkpoint import shipped_path
     from decentral.learned.policy import controller as policy
+    from decentral.learned.policy.checkpoint import shipped_path
     from decentral.learned.policy.evaluate import eval_targets, evaluate
 
     record = json.loads(shipped_path(algo, seed, family, ".json").read_text())
@@ -85,47 +85,4 @@ def shipped_results() -> list[Shipped]:
             stale=STALE.get(name, ""),
         )
         for name, (family, algos) in FAMILIES.items()
-    ]
-
-
-def _study_checker(task: str) -> Any:
-    def check(sample: int, seed: int) -> list[str]:
-        # the runs ship their curves and summaries, not their policies: what can be checked
-        # without training again is that the tables are what the runs give
-        import shutil
-        import tempfile
-        from pathlib import Path
-
-        from decentral.experiments.shipped import DATA_DIR
-        from decentral.studies.observability.results import aggregate
-
-        shipped = DATA_DIR / "observability" / task
-        # the sweep's own order of settings (the table's row order)
-        settings = json.loads((shipped / "provenance.json").read_text())["config"]["settings"]
-        with tempfile.TemporaryDirectory() as tmp:
-            folder = Path(tmp) / task
-            shutil.copytree(shipped / "runs", folder)
-            aggregate(tmp, task, settings)
-            return [
-                f"observability/{task}/{name} is not what its runs give"
-                for name in ("final.csv", "curves.csv")
-                if (folder / name).read_text() != (shipped / name).read_text()
-            ]
-
-    return check
-
-
-def study_results() -> list[Shipped]:
-    """The observability study's shipped tables (checked against their shipped runs)."""
-    return [
-        Shipped(
-            name=f"observability-{task}",
-            description=f"the observability study on {task}: final table and curves",
-            regenerate=(
-                f"decentral bench observability {task} --out runs/observability, then "
-                "python scripts/ship_observability.py (hours: 5 seeds per setting)"
-            ),
-            check=_study_checker(task),
-        )
-        for task in ("simple-spread", "pursuit", "reach")
     ]
