@@ -40,9 +40,9 @@ import qpsolvers
 
 from decentral.control.interface import Controller, Task
 from decentral.control.observability import Observation
+from decentral.control.specs import drives
 from decentral.controllers.pi import CartesianPI
 from decentral.episode.world import DEFAULT_CONTROL_DT
-from decentral.registry import drives
 from decentral.robot import LIMITS, Kinematics, spec
 from decentral.robot import mujoco_model as mjm
 

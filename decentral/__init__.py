@@ -22,6 +22,7 @@ from decentral.control.observability import (
     get_observation_set,
     register_observation_set,
 )
+from decentral.control.specs import available_controllers, build_team
 from decentral.episode.metrics import summarize
 from decentral.episode.runner import EpisodeResult, run_episode
 from decentral.episode.world import World
@@ -38,7 +39,6 @@ from decentral.errors import (
 )
 from decentral.experiments.scenario import Scenario, load_scenario
 from decentral.faults.conditions import CONDITIONS, Condition, get_condition, register_condition
-from decentral.registry import available_controllers, build_team
 from decentral.task.targets import TARGETS
 
 __version__ = "0.1.0"

@@ -18,6 +18,14 @@ import numpy as np
 
 from decentral.control.agents import AGENT_NAMES
 from decentral.control.interface import Team, controller_label
+from decentral.control.specs import (
+    available_controllers,
+    build_team,
+    check_spec,
+    declared_agents,
+    declared_runs,
+    variant_of,
+)
 from decentral.episode.metrics import summarize
 from decentral.episode.runner import EpisodeResult, run_episode
 from decentral.errors import ConfigError
@@ -26,14 +34,6 @@ from decentral.experiments.scenario import EpisodeSpec, Scenario, check_dynamics
 from decentral.experiments.sweep import Progress, SweepRows, run_sweep
 from decentral.faults.conditions import get_condition
 from decentral.faults.timed import check_windows
-from decentral.registry import (
-    available_controllers,
-    build_team,
-    check_spec,
-    declared_agents,
-    declared_runs,
-    variant_of,
-)
 from decentral.task.reach import CONTROL_DT, EPISODE_DURATION
 from decentral.task.targets import floor_warning, parse_target
 
@@ -93,9 +93,9 @@ def resolve_controllers(names: list[str] | tuple[str, ...]) -> list[str]:
 
     ``"*"``: every registered controller that drives both agents on its own or is a
     composed pair; single-agent parts like ``ikpi-base`` and teaching variants or
-    ablations (:func:`decentral.registry.variant_of`) are left out (what a controller
-    drives is what it declares: see :func:`decentral.registry.declared_agents`).
-    ``"NAME@*"``: ``NAME@K`` for every run ``K`` it declares (:func:`decentral.registry.runs`,
+    ablations (:func:`decentral.control.specs.variant_of`) are left out (what a controller
+    drives is what it declares: see :func:`decentral.control.specs.declared_agents`).
+    ``"NAME@*"``: ``NAME@K`` for every run ``K`` it declares (:func:`decentral.control.specs.runs`,
     e.g. every shipped seed). ``"*@*"``: what ``"*"`` gives, each as all its runs."""
     out: list[str] = []
 

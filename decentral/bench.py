@@ -12,9 +12,9 @@ import numpy as np
 
 from decentral.control.agents import AGENTS
 from decentral.control.interface import Controller, Team
+from decentral.control.specs import available_controllers, split_run
 from decentral.episode.runner import run_episode
 from decentral.episode.world import World
-from decentral.registry import available_controllers, split_run
 from decentral.robot.mujoco_model import PHYSICS_DT, build_model, set_configuration
 from decentral.robot.spec import ARM_HOME
 

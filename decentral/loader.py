@@ -1,7 +1,7 @@
 """A user's object by ``module:attr``, with the current directory searched first.
 
-Controllers (:mod:`decentral.registry`) and conditions (:mod:`decentral.faults.conditions`) load
-their ``module:attr`` specs through :func:`load_attribute`, so ``mymodule:NAME`` finds
+Controllers (:mod:`decentral.control.specs`) and conditions (:mod:`decentral.faults.conditions`)
+load their ``module:attr`` specs through :func:`load_attribute`, so ``mymodule:NAME`` finds
 ``./mymodule.py`` from the ``decentral`` console script too, as ``python -m`` would (the
 directory is on ``sys.path`` only for that import).
 """

@@ -1,302 +1,211 @@
-"""Controllers are found through the entry-point group ``decentral.controllers``.
+"""One registry type for every kind of name decentral looks up, and every entry-point group.
 
-A controller spec is one of
+A :class:`Registry` maps names to objects of one kind (controllers, simulators, conditions,
+observation sets, backends, ...): :meth:`~Registry.register` adds one, :meth:`~Registry.get`
+returns one or raises :class:`~decentral.errors.UnknownNameError` listing
+:meth:`~Registry.names` (with a did-you-mean), ``name in registry`` asks. A registry may also
+read an entry-point group: the group is scanned on the first lookup (never at import), and an
+entry point is loaded the first time its name is asked for.
 
-* a registered name: ``ikpi-centralized``;
-* an import path: ``package.module:Class`` (or a factory function);
-* a per-agent mix: ``base=ikpi-base,arm=package.module:Class``;
-* either of the first two with a run: ``NAME@RUN`` (e.g. one shipped seed of a trained
-  policy, ``sarl@3``), for a factory that declares its runs (:func:`runs`).
+The entry-point groups plug-ins use, each named here once:
 
-A ``module:Class`` is imported as ``python -m`` would: the current directory is searched
-first, so ``mymodule:MyController`` finds ``./mymodule.py`` from the ``decentral`` console
-script too (the directory is on ``sys.path`` only for that import).
-
-:func:`check_spec` checks a spec without building its controllers (a sweep checks every
-spec before it starts); :func:`split_controllers` reads a list of specs, per-agent mixes
-among them (``"ikpi-centralized;base=ikpi-base,arm=ikpi-arm"``).
-
-An entry point may name a class or a factory; either returns a controller, or a list of
-controllers that the core composes into a :class:`~decentral.control.interface.Team`. What it
-drives is read without building it: a class's ``agents`` attribute, or the agents a
-factory declares with :func:`drives`; one that declares nothing counts as driving every
-agent.
-
-A factory decorated with :func:`runs` is called with ``run="K"`` for ``NAME@K`` (and
-without it for the plain name: its default run); a run it does not list is an
-:class:`UnknownNameError` naming those it lists.
+* :data:`CONTROLLER_GROUP` ``decentral.controllers`` -- controller classes and factories;
+* :data:`SIMULATOR_GROUP` ``decentral.simulators`` -- simulator factories;
+* :data:`CONDITION_GROUP` ``decentral.conditions`` -- :class:`~decentral.Condition` objects;
+* :data:`CLI_GROUP` ``decentral.cli`` -- ``register(app)`` callables adding CLI commands;
+* :data:`BENCHMARK_GROUP` ``decentral.benchmarks`` -- functions run by ``decentral bench NAME``;
+* :data:`EXPORTER_GROUP` ``decentral.exporters`` -- ``function(source, path)`` for
+  ``decentral export KIND``;
+* :data:`SHIPPED_GROUP` ``decentral.shipped`` -- functions returning a plug-in's shipped
+  results.
 """
 
 from __future__ import annotations
 
-import contextlib
-import functools
-from collections.abc import Callable, Iterable, Sequence
-from importlib.metadata import entry_points
-from typing import Any, TypeVar
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from importlib.metadata import EntryPoint, entry_points
+from typing import Any, Generic, TypeVar
 
-from decentral.control.agents import AGENT_NAMES
-from decentral.control.interface import Team, controller_label
 from decentral.errors import ConfigError, UnknownNameError
-from decentral.loader import load_attribute
 
-GROUP = "decentral.controllers"
+CONTROLLER_GROUP = "decentral.controllers"
+SIMULATOR_GROUP = "decentral.simulators"
+CONDITION_GROUP = "decentral.conditions"
+CLI_GROUP = "decentral.cli"
+BENCHMARK_GROUP = "decentral.benchmarks"
+EXPORTER_GROUP = "decentral.exporters"
+SHIPPED_GROUP = "decentral.shipped"
 
-
-@functools.cache
-def _registered() -> dict[str, Any]:
-    """Registered controller names -> their entry points, scanned once per process (a scan
-    costs 10-40 ms, and a sweep builds a team per episode)."""
-    return {ep.name: ep for ep in entry_points(group=GROUP)}
-
-
-def available_controllers() -> dict[str, str]:
-    """Registered controller names -> their import paths (scanned once per process; after
-    installing a plug-in at run time, call ``available_controllers.cache_clear()``)."""
-    return {name: ep.value for name, ep in _registered().items()}
+T = TypeVar("T")
 
 
-available_controllers.cache_clear = _registered.cache_clear  # type: ignore[attr-defined]
+def one_line(exc: BaseException) -> str:
+    """``exc`` as one line: its type and its message, whitespace collapsed."""
+    return " ".join(f"{type(exc).__name__}: {exc}".split())
 
 
-F = TypeVar("F", bound=Callable[..., Any])
+class Registry(Generic[T]):
+    """Objects of one kind by name, registered in code or found through an entry-point group.
 
-
-def drives(*agents: str) -> Callable[[F], F]:
-    """Declare the agents the controllers a factory returns drive together (sets its
-    ``agents`` attribute, as a controller class has one)::
-
-        @drives("base", "arm")
-        def my_pair():
-            return [MyBase(), MyArm()]
+    Args:
+        kind: what the objects are, in words, for messages (``"controller"``).
+        group: an entry-point group to read (scanned on the first lookup), or None.
+        forms: ways of naming an object beyond the registered names, listed last in an
+            unknown-name error (``"package.module:Class"``).
     """
-    unknown = [a for a in agents if a not in AGENT_NAMES]
-    if not agents or unknown:
-        raise ConfigError(
-            f"drives() needs agent names out of {', '.join(AGENT_NAMES)}, got {agents!r}"
-        )
 
-    def declare(factory: F) -> F:
-        factory.agents = tuple(agents)  # type: ignore[attr-defined]
-        return factory
+    def __init__(self, kind: str, group: str | None = None, forms: Sequence[str] = ()) -> None:
+        self.kind, self.group, self.forms = kind, group, tuple(forms)
+        self._objects: dict[str, T] = {}
+        self._points: dict[str, EntryPoint] | None = None
+        self._loaded: dict[str, T] = {}
 
-    return declare
+    def __repr__(self) -> str:
+        group = f", group={self.group!r}" if self.group else ""
+        return f"Registry({self.kind!r}{group})"
 
+    @property
+    def registered(self) -> dict[str, T]:
+        """The objects registered in code, by name, in registration order (the live dict:
+        a module may publish it, as ``CONDITIONS`` is)."""
+        return self._objects
 
-def runs(lister: Callable[[], Sequence[str]], kind: str = "run") -> Callable[[F], F]:
-    """Declare that a factory accepts ``run=`` (``NAME@RUN``) and which values: ``lister()``,
-    read when a spec is checked, so what is installed now counts; ``kind`` names them in
-    errors (``"shipped seed"``)."""
+    def register(self, name: str, obj: T, replace: bool = False) -> T:
+        """Add ``obj`` under ``name``; return ``obj``.
 
-    def declare(factory: F) -> F:
-        factory.runs = lister  # type: ignore[attr-defined]
-        factory.run_kind = kind  # type: ignore[attr-defined]
-        return factory
+        Args:
+            name: the name it is looked up by.
+            obj: the object.
+            replace: replace an object registered under ``name`` (else that is an error).
 
-    return declare
-
-
-def split_run(spec: str) -> tuple[str, str | None]:
-    """``"sarl@3"`` -> ``("sarl", "3")``; ``"sarl"`` -> ``("sarl", None)``."""
-    name, sep, run = spec.strip().rpartition("@")
-    return (name.strip(), run.strip()) if sep else (spec.strip(), None)
-
-
-def declared_runs(name: str) -> list[str]:
-    """The runs the registered controller (or ``module:attr``) ``name`` declares
-    (:func:`runs`), in its order; ``[]`` if it declares none or cannot load."""
-    try:
-        factory = _load_factory(name)
-    except ConfigError:
-        return []
-    lister = getattr(factory, "runs", None)
-    return [str(v) for v in lister()] if callable(lister) else []
-
-
-def _check_run(name: str, factory: Callable[..., Any], run: str) -> None:
-    lister = getattr(factory, "runs", None)
-    if not callable(lister):
-        raise ConfigError(f"controller {name!r} declares no runs; use it as {name!r}, no '@'")
-    accepted = [str(v) for v in lister()]
-    if run not in accepted:
-        kind = getattr(factory, "run_kind", "run")
-        raise UnknownNameError(kind, f"{name}@{run}", [f"{name}@{v}" for v in accepted])
-
-
-@functools.cache
-def declared_agents(spec: str) -> tuple[str, ...]:
-    """The agents the registered controller (or ``module:attr``) ``spec`` drives, as it
-    declares them, without building it; every agent if it declares none or cannot load."""
-    try:
-        factory = _load_factory(split_run(spec)[0])
-    except ConfigError:
-        return AGENT_NAMES
-    agents = getattr(factory, "agents", AGENT_NAMES)
-    if isinstance(agents, str) or not isinstance(agents, (tuple, list)):
-        return AGENT_NAMES  # e.g. a property: known only once built
-    return tuple(agents)
-
-
-@functools.cache
-def variant_of(spec: str) -> str | None:
-    """The controller a registered teaching variant varies (its ``variant_of`` attribute),
-    or None. ``"*"`` leaves variants out: they are there to show a mechanism, not to
-    compete; name them to run them."""
-    try:
-        factory = _load_factory(split_run(spec)[0])
-    except ConfigError:
-        return None
-    parent = getattr(factory, "variant_of", None)
-    return parent if isinstance(parent, str) else None
-
-
-def _load_factory(spec: str) -> Callable[..., Any]:
-    if ":" in spec:
-        return load_attribute(spec, "controller")
-    registered = _registered()
-    if spec not in registered:
-        raise UnknownNameError("controller", spec, [*sorted(registered), "package.module:Class"])
-    try:
-        return registered[spec].load()
-    except Exception as exc:
-        raise ConfigError(f"controller {spec!r} failed to load: {exc}") from exc
-
-
-def _instances(spec: str, params: dict[str, Any]) -> list[Any]:
-    name, run = split_run(spec)
-    factory = _load_factory(name)
-    if run is not None:
-        _check_run(name, factory, run)
-        params = {**params, "run": run}
-    try:
-        made = factory(**params)
-    except TypeError as exc:
-        raise ConfigError(f"controller {spec!r} does not accept {params}: {exc}") from exc
-    made = list(made) if isinstance(made, (list, tuple)) else [made]
-    for m in made:
-        if not hasattr(m, "name"):
-            with contextlib.suppress(AttributeError):
-                m.name = spec
-    return made
-
-
-def _mix_parts(spec: str) -> list[tuple[str, str]]:
-    """``"base=A,arm=B"`` -> ``[("base", "A"), ("arm", "B")]``; a bad part is a ConfigError."""
-    parts = []
-    for part in spec.split(","):
-        agent, sep, sub = part.partition("=")
-        agent, sub = agent.strip(), sub.strip()
-        if not sep or agent not in AGENT_NAMES or not sub:
+        Returns:
+            ``obj``, so that ``register`` can end a definition.
+        """
+        if not isinstance(name, str) or not name.strip():
+            raise ConfigError(f"a {self.kind} name is a non-empty string, got {name!r}")
+        if not replace and name in self._objects and self._objects[name] is not obj:
             raise ConfigError(
-                f"bad per-agent spec {part.strip()!r} in {spec!r}; expected AGENT=CONTROLLER "
-                f"with AGENT in {', '.join(AGENT_NAMES)}"
+                f"{self.kind} {name!r} is registered already; pick another name, or pass "
+                "replace=True to replace it"
             )
-        parts.append((agent, sub))
-    return parts
+        self._objects[name] = obj
+        return obj
 
+    def entry_points(self) -> dict[str, EntryPoint]:
+        """The group's entry points by name, sorted (scanned once; :meth:`rescan` reads the
+        group again). One reusing a name registered in code at the scan is left out with a
+        warning; ``{}`` without a group."""
+        if self._points is None:
+            found: dict[str, EntryPoint] = {}
+            if self.group is not None:
+                for ep in sorted(entry_points(group=self.group), key=lambda e: e.name):
+                    if ep.name in self._objects:
+                        warnings.warn(
+                            f"{self.kind} entry point {ep.name!r} ({ep.value}) reuses the name "
+                            "of one registered in code and is left out; give it a name of its own",
+                            stacklevel=2,
+                        )
+                    else:
+                        found.setdefault(ep.name, ep)
+            self._points = found
+        return self._points
 
-def check_spec(spec: Any) -> str:
-    """Check a controller spec without building any controller; return it stripped.
+    @property
+    def scanned(self) -> bool:
+        """Whether the group has been scanned (a lookup scans it; importing never does)."""
+        return self._points is not None
 
-    Accepted: a registered name, an importable ``module:attr``, or a per-agent mix whose
-    parts are such specs, each declaring the agent it is given (:func:`declared_agents`),
-    that together drive every agent. Anything else is a :class:`ConfigError` naming what
-    is accepted."""
-    if not isinstance(spec, str):
-        raise ConfigError(
-            f"controller {spec!r} is a {type(spec).__name__}; a spec is a string: a registered "
-            "name, package.module:Class, or base=NAME,arm=NAME"
-        )
-    spec = spec.strip()
-    if not spec:
-        raise ConfigError("empty controller spec; give a name, module:Class or base=...,arm=...")
-    if "=" not in spec:
-        _check_single(spec)
-        return spec
-    covered: list[str] = []
-    for agent, sub in _mix_parts(spec):
-        if "=" in sub or "," in sub:
-            raise ConfigError(f"bad per-agent spec {agent}={sub!r} in {spec!r}")
-        _check_single(sub)
-        if agent not in declared_agents(sub):
+    def entry_point(self, name: str) -> EntryPoint | None:
+        """The entry point behind ``name``, or None (registered in code, or unknown)."""
+        return None if name in self._objects else self.entry_points().get(name)
+
+    def rescan(self) -> None:
+        """Forget the scanned group and what was loaded from it (after a plug-in was
+        installed at run time)."""
+        self._points = None
+        self._loaded.clear()
+
+    def names(self) -> list[str]:
+        """Every name :meth:`get` accepts: those registered in code, in their order, then the
+        entry points', sorted."""
+        return [*self._objects, *(n for n in self.entry_points() if n not in self._objects)]
+
+    def __contains__(self, name: object) -> bool:
+        return isinstance(name, str) and (name in self._objects or name in self.entry_points())
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names())
+
+    def __len__(self) -> int:
+        return len(self.names())
+
+    def get(self, name: str) -> T:
+        """The object called ``name``, an entry point loaded on first use.
+
+        Args:
+            name: a name out of :meth:`names`.
+
+        Returns:
+            The registered object, or what the entry point names.
+
+        Raises:
+            UnknownNameError: no such name (the message lists :meth:`names` and ``forms``).
+            ConfigError: its entry point failed to load (one line naming the entry point).
+        """
+        if name in self._objects:
+            return self._objects[name]
+        if name in self._loaded:
+            return self._loaded[name]
+        ep = self.entry_points().get(name) if isinstance(name, str) else None
+        if ep is None:
+            raise self.unknown(str(name))
+        try:
+            obj = ep.load()
+        except Exception as exc:
             raise ConfigError(
-                f"{sub!r} does not drive agent {agent!r} (it drives "
-                f"{', '.join(declared_agents(sub))}); in {spec!r}"
-            )
-        covered.append(agent)
-    missing = [a for a in AGENT_NAMES if a not in covered]
-    if missing:
-        raise ConfigError(
-            f"per-agent spec {spec!r} gives no controller for {', '.join(missing)}; "
-            f"expected {','.join(f'{a}=NAME' for a in AGENT_NAMES)}"
-        )
-    return spec
+                f"{self.kind} {name!r} ({ep.group} = {ep.value}) failed to load: {one_line(exc)}"
+            ) from exc
+        self._loaded[name] = obj
+        return obj
+
+    def where(self, name: str) -> str:
+        """``name`` as messages show it: ``kind 'name'``, with its entry point if it has one."""
+        ep = self.entry_point(name)
+        return f"{self.kind} {name!r}" + (f" ({ep.group} = {ep.value})" if ep else "")
+
+    def unknown(self, name: str) -> UnknownNameError:
+        """The error for a name this registry does not know (its names and forms listed)."""
+        return UnknownNameError(self.kind, name, [*self.names(), *self.forms])
 
 
-def _check_single(spec: str) -> None:
-    name, run = split_run(spec)
-    if ":" not in name and name not in available_controllers():
-        raise UnknownNameError(
-            "controller", name, [*sorted(available_controllers()), "package.module:Class"]
-        )
-    if ":" in name or run is not None:
-        factory = _load_factory(name)  # imports the module: builds nothing
-        if run is not None:
-            _check_run(name, factory, run)
+def each(registry: Registry[Any], warn: Callable[[str], None]) -> Iterator[tuple[str, Any]]:
+    """``(name, object)`` for every name of ``registry``; one that fails to load is passed to
+    ``warn`` as one line and left out (what a plug-in loader wants: the rest still works)."""
+    for name in registry.names():
+        try:
+            yield name, registry.get(name)
+        except ConfigError as exc:
+            warn(f"{exc}; left out")
 
 
-def split_controllers(values: str | Iterable[str] | None) -> list[str] | None:
-    """Controller specs from one or more list strings, in order, duplicates kept once.
-
-    Specs are separated by ``;`` or ``,``; consecutive ``AGENT=CONTROLLER`` parts form one
-    per-agent mix, and a part naming an agent the current mix has already starts a new one::
-
-        "ikpi-centralized,base=ikpi-base,arm=mpc-arm,sarl"
-        -> ["ikpi-centralized", "base=ikpi-base,arm=mpc-arm", "sarl"]
-    """
-    if values is None:
-        return None
-    if isinstance(values, str):
-        values = [values]
-    out: list[str] = []
-
-    def add(spec: str) -> None:
-        if spec and spec not in out:
-            out.append(spec)
-
-    for value in values:
-        for chunk in value.split(";"):
-            mix: list[tuple[str, str]] = []
-            for token in (t.strip() for t in chunk.split(",")):
-                if not token:
-                    continue
-                agent, sep, sub = token.partition("=")
-                if not sep:
-                    add(",".join(f"{a}={c}" for a, c in mix))
-                    mix = []
-                    add(token)
-                    continue
-                if any(agent.strip() == a for a, _ in mix):
-                    add(",".join(f"{a}={c}" for a, c in mix))
-                    mix = []
-                mix.append((agent.strip(), sub.strip()))
-            add(",".join(f"{a}={c}" for a, c in mix))
-    return out or None
+__all__ = [
+    "BENCHMARK_GROUP",
+    "CLI_GROUP",
+    "CONDITION_GROUP",
+    "CONTROLLER_GROUP",
+    "EXPORTER_GROUP",
+    "SHIPPED_GROUP",
+    "SIMULATOR_GROUP",
+    "Registry",
+    "each",
+    "one_line",
+]
 
 
-def build_team(spec: str, **params: Any) -> Team:
-    """A ready-to-run team from a controller spec (see the module docstring)."""
-    spec = spec.strip()
-    if not spec:
-        raise ConfigError("empty controller spec; give a name, module:Class or base=...,arm=...")
-    if "=" in spec:
-        controllers = []
-        for agent, sub in _mix_parts(spec):
-            made = _instances(sub, params)
-            picked = [c for c in made if agent in getattr(c, "agents", ())]
-            if not picked:
-                labels = ", ".join(controller_label(c) for c in made)
-                raise ConfigError(f"{sub!r} ({labels}) does not drive agent {agent!r}")
-            controllers.extend(c for c in picked if c not in controllers)
-        return Team(controllers, name=spec)
-    return Team(_instances(spec, params), name=spec)
+def __getattr__(name: str) -> Any:  # TEMPORARY until the CLI imports decentral.control.specs
+    if name not in ("available_controllers", "build_team", "declared_runs", "split_controllers"):
+        raise AttributeError(name)
+    import importlib
+
+    return getattr(importlib.import_module("decentral.control" + ".specs"), name)

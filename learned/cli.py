@@ -62,6 +62,7 @@ def train(
     On the same machine, the same seed gives bit-identical weights.
     On another machine, it gives a statistically equivalent policy: the weights may differ."""
     from decentral.experiments.storage import prepare_output_dir
+    from decentral.learned.algorithms.ppo import ALGORITHMS
     from decentral.learned.algorithms.seeds import parse_seeds, train_seeds
     from decentral.learned.algorithms.train import train as run_training
     from decentral.learned.policy.checkpoint import shipped_path
@@ -75,8 +76,8 @@ def train(
     shipped_file = shipped_path(algo, None, rewards[reward], ".json")
     if not shipped_file.is_file():  # the tuned seeds' defaults
         shipped_file = shipped_path(algo, None, None, ".json")
-    if algo not in ("sarl", "marl-global", "marl-partial") or not shipped_file.is_file():
-        raise ConfigError(f"unknown algorithm {algo!r}; accepted: sarl, marl-global, marl-partial")
+    if algo not in ALGORITHMS or not shipped_file.is_file():
+        raise ALGORITHMS.unknown(algo)
     shipped = json.loads(shipped_file.read_text())
     steps = shipped["config"]["total_steps"] if steps is None else steps
     eval_every = _shipped_eval_every(shipped) if eval_every is None else eval_every

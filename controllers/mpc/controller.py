@@ -39,12 +39,12 @@ import numpy as np
 
 from decentral.control.interface import Controller, Task
 from decentral.control.observability import Observation
+from decentral.control.specs import drives
 from decentral.controllers.mpc import problems
 from decentral.controllers.mpc.ocp import MultipleShootingOCP, OCPProblem, SolverOptions
 from decentral.controllers.mpc.problems import Weights
 from decentral.controllers.mpc.solvers import DEFAULT_SOLVER
 from decentral.episode.world import DEFAULT_CONTROL_DT
-from decentral.registry import drives
 from decentral.robot import LIMITS
 
 

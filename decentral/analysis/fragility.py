@@ -25,9 +25,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from decentral.analysis.plots import save_figure
+from decentral.control.specs import split_run
 from decentral.faults.conditions import FAMILIES
 from decentral.faults.syntax import severity
-from decentral.registry import split_run
 
 
 @dataclass

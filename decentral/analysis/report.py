@@ -31,10 +31,10 @@ import numpy as np
 from decentral.analysis.fragility import fragility_section
 from decentral.analysis.plots import save_figure
 from decentral.analysis.runs import runs_section, to_html
+from decentral.control.specs import split_run
 from decentral.episode.metrics import gap_trace, summarize, unknown_optimum
 from decentral.errors import ConfigError
 from decentral.experiments.results import load_provenance, load_rows
-from decentral.registry import split_run
 from decentral.task.reach import OPTIMUM_TOL
 
 _HEADERS = (

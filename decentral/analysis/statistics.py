@@ -55,8 +55,8 @@ import numpy as np
 import scipy.stats
 from rliable import library as rly
 
+from decentral.control.specs import split_run
 from decentral.episode.metrics import OPTIMUM_METRICS, unknown_optimum
-from decentral.registry import split_run
 
 #: the interval estimates' coverage
 CONFIDENCE = 0.95

@@ -20,6 +20,7 @@ import numpy as np
 
 from decentral.control.agents import AGENT_NAMES
 from decentral.errors import ConfigError, ObservationError, UnknownNameError
+from decentral.registry import Registry
 
 # signal name -> (size, meaning)
 SIGNALS: dict[str, tuple[int, str]] = {
@@ -103,20 +104,34 @@ class Observation(Mapping[str, np.ndarray]):
 
 
 _EVERYTHING = ("base_pose", "base_vel", "arm_q", "arm_qd", "ee_pos", "target")
-OBSERVATION_SETS: dict[str, ObservationSet] = {}
+#: observation sets by name, in registration order
+OBSERVATION_SET_REGISTRY: Registry[ObservationSet] = Registry("observation set")
+#: the registered observation sets by name (the registry's live dict)
+OBSERVATION_SETS: dict[str, ObservationSet] = OBSERVATION_SET_REGISTRY.registered
 
 
 def register_observation_set(obs_set: ObservationSet) -> ObservationSet:
-    """Make ``obs_set`` available by name to every controller (replaces a same-named one)."""
-    OBSERVATION_SETS[obs_set.name] = obs_set
-    return obs_set
+    """Make ``obs_set`` available by name to every controller (replaces a same-named one).
+
+    Args:
+        obs_set: the set; its ``name`` is what it is registered under.
+
+    Returns:
+        ``obs_set``.
+    """
+    return OBSERVATION_SET_REGISTRY.register(obs_set.name, obs_set, replace=True)
 
 
 def get_observation_set(name: str) -> ObservationSet:
-    try:
-        return OBSERVATION_SETS[name]
-    except KeyError:
-        raise UnknownNameError("observation set", name, list(OBSERVATION_SETS)) from None
+    """The observation set called ``name``.
+
+    Args:
+        name: a registered set's name.
+
+    Returns:
+        The set; an unknown name is an :class:`UnknownNameError` listing the registered ones.
+    """
+    return OBSERVATION_SET_REGISTRY.get(name)
 
 
 register_observation_set(

@@ -24,10 +24,10 @@ import mujoco
 import numpy as np
 
 from decentral.control.interface import Team
+from decentral.control.specs import build_team
 from decentral.episode.runner import EpisodeResult, run_episode
 from decentral.episode.world import World
 from decentral.errors import ConfigError
-from decentral.registry import build_team
 from decentral.robot import mujoco_model as mjm
 from decentral.robot import spec
 from decentral.task.reach import CONTROL_DT as DEFAULT_CONTROL_DT

@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Any
 
 from decentral.control.observability import OBSERVATION_SETS, ObservationSet
+from decentral.control.specs import build_team
 from decentral.episode.runner import run_episode
 from decentral.errors import DecentralError
 from decentral.experiments.scenario import EpisodeSpec
-from decentral.registry import build_team
 
 
 def spec_row(spec: EpisodeSpec) -> dict[str, Any]:

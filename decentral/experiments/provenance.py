@@ -19,7 +19,7 @@ import importlib.util
 import platform
 import subprocess
 from datetime import datetime, timezone
-from importlib.metadata import PackageNotFoundError, entry_points, packages_distributions, version
+from importlib.metadata import PackageNotFoundError, packages_distributions, version
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +36,6 @@ _PACKAGES = (
     "torch",
     "example-robot-data",
 )
-_GROUP = "decentral.controllers"
 
 
 @functools.cache
@@ -89,10 +88,11 @@ def plugin_source(name: str) -> dict[str, Any]:
     info: dict[str, Any] = {}
     module = name.partition(":")[0]
     if ":" not in name:
-        found = [ep for ep in entry_points(group=_GROUP) if ep.name == name]
-        if not found:
+        from decentral.control.specs import CONTROLLERS
+
+        ep = CONTROLLERS.entry_point(name)
+        if ep is None:
             return {"registered": False}
-        ep = found[0]
         info["entry_point"] = ep.value
         module = ep.module
         dist = getattr(ep, "dist", None)
@@ -132,7 +132,7 @@ def plugins(specs: list[str] | tuple[str, ...]) -> dict[str, dict[str, Any]]:
 def _condition_source(part: str) -> dict[str, Any] | None:
     """Where one condition name (no ``+``) is defined; None for a built-in one (a severity
     or a window, ``weak_arm(0.5)@3``, is the source of its name, ``weak_arm``)."""
-    from decentral.faults.conditions import BUILTIN_CONDITIONS, CONDITIONS, GROUP
+    from decentral.faults.conditions import BUILTIN_CONDITIONS, CONDITION_REGISTRY, CONDITIONS
     from decentral.faults.syntax import parse_term
 
     if part not in CONDITIONS and any(c in part for c in "(@"):
@@ -143,14 +143,14 @@ def _condition_source(part: str) -> dict[str, Any] | None:
         return None if builtin else {"registered": "in Python (register_condition)"}
     if ":" in part:
         return {"import_path": part, **_module_source(part.partition(":")[0])}
-    found = [ep for ep in entry_points(group=GROUP) if ep.name == part]
-    if not found:
+    ep = CONDITION_REGISTRY.entry_point(part)
+    if ep is None:
         return {"registered": False}
-    info: dict[str, Any] = {"entry_point": found[0].value}
-    dist = getattr(found[0], "dist", None)
+    info: dict[str, Any] = {"entry_point": ep.value}
+    dist = getattr(ep, "dist", None)
     if dist is not None:
         info["distribution"], info["version"] = dist.metadata["Name"], dist.version
-    return {**info, **_module_source(found[0].module)}
+    return {**info, **_module_source(ep.module)}
 
 
 def condition_records(conditions: list[Any] | tuple[Any, ...]) -> dict[str, dict[str, Any]]:

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from decentral.fingerprint import fingerprint
+from decentral.registry import SHIPPED_GROUP, Registry
 
 #: where the shipped results lie in a source checkout
 DATA_DIR = Path(__file__).resolve().parents[2] / "docs" / "data"
@@ -309,14 +310,18 @@ def _figure(value: Any) -> float:
     return math.nan if value is None else float(value)
 
 
-def plugin_results() -> dict[str, Shipped]:
-    """The shipped results plug-ins declare (``decentral.shipped`` entry points; each a
-    function returning a list of :class:`Shipped`)."""
-    from importlib.metadata import entry_points
+#: functions returning a plug-in's shipped results: the ``decentral.shipped`` entry points
+SHIPPED_PLUGINS: Registry[Callable[[], list[Shipped]]] = Registry(
+    "shipped-results plug-in", SHIPPED_GROUP
+)
 
+
+def plugin_results() -> dict[str, Shipped]:
+    """The shipped results plug-ins declare (:data:`SHIPPED_PLUGINS`: each a function
+    returning a list of :class:`Shipped`), by the name of each result."""
     found: dict[str, Shipped] = {}
-    for ep in sorted(entry_points(group="decentral.shipped"), key=lambda e: e.name):
-        for item in ep.load()():
+    for name in SHIPPED_PLUGINS.names():
+        for item in SHIPPED_PLUGINS.get(name)():
             found[item.name] = item
     return found
 

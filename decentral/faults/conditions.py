@@ -38,25 +38,23 @@ To add a fault, subclass :class:`Fault` (a frozen dataclass) and override what i
 from __future__ import annotations
 
 import dataclasses
-import functools
-import warnings
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib.metadata import EntryPoint, entry_points
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
 from decentral.control.agents import AGENT_NAMES, AGENTS
-from decentral.errors import ConfigError, UnknownNameError
+from decentral.errors import ConfigError
 from decentral.faults.base import CommandFilter, Fault, InitialState, check_agent
 from decentral.faults.reachable import ReachEffect, of_faults
 from decentral.faults.syntax import FORMS, Family, Term, parse_term, split_terms
 from decentral.faults.timed import BaseDrift, SensorBias, Windowed
 from decentral.fingerprint import canonical, fingerprint
 from decentral.loader import load_attribute
+from decentral.registry import CONDITION_GROUP, Registry
 from decentral.robot import LIMITS, spec
 
 
@@ -299,15 +297,27 @@ class Condition:
         return fingerprint(self.definition())
 
 
-CONDITIONS: dict[str, Condition] = {}
-GROUP = "decentral.conditions"
 #: how the argument of :func:`get_condition` may name a condition beyond the listed names
 IMPORT_PATH = "package.module:NAME"
+#: conditions by name: the built-in ones, those of :func:`register_condition`, then the
+#: ``decentral.conditions`` entry points (scanned on first use; one reusing a registered name
+#: is left out with a warning)
+CONDITION_REGISTRY: Registry[Condition] = Registry("condition", CONDITION_GROUP, (IMPORT_PATH,))
+#: the conditions registered in Python by name (the built-in ones first)
+CONDITIONS: dict[str, Condition] = CONDITION_REGISTRY.registered
 
 
 def register_condition(condition: Condition, replace: bool = False) -> Condition:
     """Register ``condition`` under its name. A built-in name takes only the built-in
-    definition, unless ``replace=True``: a condition of your own gets a name of its own."""
+    definition, unless ``replace=True``: a condition of your own gets a name of its own.
+
+    Args:
+        condition: the condition; its ``name`` is what it is registered under.
+        replace: replace a built-in condition of that name by a different definition.
+
+    Returns:
+        ``condition``.
+    """
     if not isinstance(condition, Condition):
         raise ConfigError(f"register_condition takes a Condition, got {type(condition).__name__}")
     builtin = _BUILTIN.get(condition.name)
@@ -316,31 +326,13 @@ def register_condition(condition: Condition, replace: bool = False) -> Condition
             f"condition {condition.name!r} is built in ({builtin.description}); register "
             "yours under a new name, or pass replace=True to replace it"
         )
-    CONDITIONS[condition.name] = condition
-    return condition
-
-
-@functools.cache
-def _entry_points() -> dict[str, EntryPoint]:
-    """The ``decentral.conditions`` entry points by name, scanned once per process; one
-    reusing a built-in name is left out with a warning."""
-    found = {}
-    for ep in entry_points(group=GROUP):
-        if ep.name in _BUILTIN:
-            warnings.warn(
-                f"condition entry point {ep.name!r} ({ep.value}) reuses a built-in name and is "
-                "left out; give it a name of its own",
-                stacklevel=2,
-            )
-        else:
-            found[ep.name] = ep
-    return found
+    return CONDITION_REGISTRY.register(condition.name, condition, replace=True)
 
 
 def available_conditions() -> list[str]:
     """The condition names accepted on their own: registered ones, then entry points (on
     top of these, any ``package.module:NAME``)."""
-    return [*CONDITIONS, *(name for name in _entry_points() if name not in CONDITIONS)]
+    return CONDITION_REGISTRY.names()
 
 
 def _as_condition(value: Any, name: str, where: str) -> Condition:
@@ -358,16 +350,8 @@ def _named(name: str) -> Condition:
         return CONDITIONS[name]
     if ":" in name:
         return _as_condition(load_attribute(name, "condition"), name, f"condition {name!r}")
-    ep = _entry_points().get(name)
-    if ep is None:
-        raise UnknownNameError("condition", name, [*available_conditions(), IMPORT_PATH])
-    try:
-        value = ep.load()
-    except Exception as exc:
-        raise ConfigError(
-            f"condition {name!r} ({GROUP} = {ep.value}) failed to load: {exc}"
-        ) from exc
-    return _as_condition(value, name, f"condition {name!r} ({GROUP} = {ep.value})")
+    value = CONDITION_REGISTRY.get(name)
+    return _as_condition(value, name, CONDITION_REGISTRY.where(name))
 
 
 def _one_condition(text: str) -> Condition:
@@ -459,13 +443,15 @@ FAMILIES: Mapping[str, Family] = MappingProxyType(
     }
 )
 _BUILTIN = {name: Condition(name, faults, text) for name, (faults, text) in _builtin.items()}
-CONDITIONS.update(_BUILTIN)
+for _condition in _BUILTIN.values():
+    CONDITION_REGISTRY.register(_condition.name, _condition)
 #: the built-in conditions (read-only; :data:`CONDITIONS` holds them and the registered ones)
 BUILTIN_CONDITIONS: Mapping[str, Condition] = MappingProxyType(_BUILTIN)
 
 __all__ = [
     "BUILTIN_CONDITIONS",
     "CONDITIONS",
+    "CONDITION_REGISTRY",
     "FAMILIES",
     "FORMS",
     "IMPORT_PATH",

@@ -8,6 +8,7 @@
 
 from decentral.simulators.base import (
     ARM_TORQUE,
+    SIMULATORS,
     Actuation,
     Force,
     InitialState,
@@ -24,6 +25,7 @@ register_simulator("wheeled", WheeledMuJoCo)
 
 __all__ = [
     "ARM_TORQUE",
+    "SIMULATORS",
     "Actuation",
     "Force",
     "InitialState",

@@ -15,17 +15,14 @@ are.
 from __future__ import annotations
 
 import abc
-import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from importlib.metadata import entry_points
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from decentral.errors import ConfigError, UnknownNameError
-
-GROUP = "decentral.simulators"
+from decentral.registry import SIMULATOR_GROUP, Registry
 
 
 @dataclass(frozen=True)
@@ -84,31 +81,41 @@ def physics_substeps(control_dt: float, timestep: float) -> int:
 
 
 SimulatorFactory = Callable[..., Simulator]
-_SIMULATORS: dict[str, SimulatorFactory] = {}
+#: simulator factories by name: those of :func:`register_simulator`, then the
+#: ``decentral.simulators`` entry points (scanned on first use)
+SIMULATORS: Registry[SimulatorFactory] = Registry("simulator", SIMULATOR_GROUP)
 
 
 def register_simulator(name: str, factory: SimulatorFactory) -> SimulatorFactory:
-    """Make ``factory(control_dt=..., **options) -> Simulator`` available by ``name``."""
-    _SIMULATORS[name] = factory
-    return factory
+    """Make ``factory(control_dt=..., **options) -> Simulator`` available by ``name``
+    (replaces a same-named one).
 
+    Args:
+        name: the name :func:`make_simulator` takes.
+        factory: a callable returning a :class:`Simulator`.
 
-@functools.cache
-def _entry_point_simulators() -> dict[str, Any]:
-    return {ep.name: ep for ep in entry_points(group=GROUP)}
+    Returns:
+        ``factory``.
+    """
+    return SIMULATORS.register(name, factory, replace=True)
 
 
 def available_simulators() -> list[str]:
-    return sorted({*_SIMULATORS, *_entry_point_simulators()})
+    """Every simulator name :func:`make_simulator` takes, sorted."""
+    return sorted(SIMULATORS.names())
 
 
 def make_simulator(name: str, control_dt: float, **options: Any) -> Simulator:
-    """A new simulator of the registered kind ``name``."""
-    if name not in _SIMULATORS and name in _entry_point_simulators():
-        try:
-            register_simulator(name, _entry_point_simulators()[name].load())
-        except Exception as exc:
-            raise ConfigError(f"simulator {name!r} failed to load: {exc}") from exc
-    if name not in _SIMULATORS:
+    """A new simulator of the registered kind ``name``.
+
+    Args:
+        name: a name out of :func:`available_simulators`.
+        control_dt: the control period [s].
+        **options: passed on to the factory.
+
+    Returns:
+        The simulator; an unknown name is an :class:`UnknownNameError` listing the names.
+    """
+    if name not in SIMULATORS:
         raise UnknownNameError("simulator", name, available_simulators())
-    return _SIMULATORS[name](control_dt=control_dt, **options)
+    return SIMULATORS.get(name)(control_dt=control_dt, **options)

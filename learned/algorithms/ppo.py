@@ -30,7 +30,6 @@ from torch import nn
 
 from decentral.control.agents import command_slices
 from decentral.control.observability import get_observation_set
-from decentral.errors import ConfigError
 from decentral.learned.model.batched import (
     STATE_SIZE,
     BatchedReach,
@@ -38,16 +37,19 @@ from decentral.learned.model.batched import (
     RewardConfig,
     signal_slices,
 )
+from decentral.registry import Registry
 from decentral.robot import LIMITS
 from decentral.task.reach import SUCCESS_TOL
 
-#: algorithm -> actors as (agents driven, observation set)
-ACTOR_SPLITS: dict[str, tuple[tuple[tuple[str, ...], str], ...]] = {
-    "sarl": ((("base", "arm"), "global"),),
-    "marl-global": ((("base",), "global"), (("arm",), "global")),
-    "marl-partial": ((("base",), "local"), (("arm",), "local")),
-}
-ALGOS = tuple(ACTOR_SPLITS)
+ActorSplit = tuple[tuple[tuple[str, ...], str], ...]
+#: algorithm -> its actors as (agents driven, observation set)
+ALGORITHMS: Registry[ActorSplit] = Registry("algorithm")
+ALGORITHMS.register("sarl", ((("base", "arm"), "global"),))
+ALGORITHMS.register("marl-global", ((("base",), "global"), (("arm",), "global")))
+ALGORITHMS.register("marl-partial", ((("base",), "local"), (("arm",), "local")))
+#: the actor splits by algorithm (the registry's live dict)
+ACTOR_SPLITS: dict[str, ActorSplit] = ALGORITHMS.registered
+ALGOS = tuple(ALGORITHMS.names())
 #: where each agent's commands sit in the whole robot's normalised action vector
 ACTION_SLICES = command_slices()
 
@@ -111,8 +113,7 @@ class PPOConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self) -> None:
-        if self.algo not in ACTOR_SPLITS:
-            raise ConfigError(f"unknown algorithm {self.algo!r}; accepted: {', '.join(ALGOS)}")
+        ALGORITHMS.get(self.algo)  # unknown -> one-line error listing the algorithms
         if self.observation_set is not None:
             get_observation_set(self.observation_set)  # unknown -> one-line error
         if self.gamma is None:
@@ -201,7 +202,7 @@ def actor_specs(algo: str, observation_set: str | None = None) -> list[ActorSpec
     """The actors of ``algo``, each on its method's set or on ``observation_set``."""
     slices = signal_slices()
     specs = []
-    for agents, method_set in ACTOR_SPLITS[algo]:
+    for agents, method_set in ALGORITHMS.get(algo):
         set_name = observation_set or method_set
         layout = get_observation_set(set_name).layout(agents[0])
         obs_index = torch.cat([torch.arange(slices[s].start, slices[s].stop) for s, _ in layout])

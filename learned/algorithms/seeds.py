@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from decentral.errors import ConfigError, interrupted
-from decentral.learned.algorithms.ppo import ALGOS
+from decentral.learned.algorithms.ppo import ALGORITHMS, ALGOS
 from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir, shipped_seeds
 
 SEED_FORMS = "a seed N, a range A-B or a list such as 1,3,7 (mixable: 1-3,7)"
@@ -118,8 +118,7 @@ def train_seeds(
     is kept, not trained again; Ctrl-C raises a KeyboardInterrupt with the counts of seeds
     kept and left to train (:func:`~decentral.errors.interrupted`), once the workers are
     stopped."""
-    if algo not in ALGOS:
-        raise ConfigError(f"unknown algorithm {algo!r}; accepted: {', '.join(ALGOS)}")
+    ALGORITHMS.get(algo)  # unknown -> one-line error listing the algorithms
     from decentral.experiments.sweep import backend_options
 
     backend_options(backend, address, ray_pip)  # a known backend; an address needs ray

@@ -19,7 +19,7 @@ from typing import Any
 from decentral.errors import ConfigError
 from decentral.experiments.provenance import provenance
 from decentral.fingerprint import fingerprint
-from decentral.learned.algorithms.ppo import ALGOS, PPOConfig, TrainResult, learn
+from decentral.learned.algorithms.ppo import ALGORITHMS, PPOConfig, TrainResult, learn
 from decentral.learned.model.batched import ModelConfig, RewardConfig
 from decentral.learned.policy.checkpoint import config_dict, save_checkpoint
 from decentral.task.reach import SUCCESS_TOL
@@ -36,8 +36,7 @@ def make_config(
     **overrides: Any,
 ) -> PPOConfig:
     """A :class:`PPOConfig` for ``algo`` with overrides (``model=``/``reward=`` accept dicts)."""
-    if algo not in ALGOS:
-        raise ConfigError(f"unknown algorithm {algo!r}; accepted: {', '.join(ALGOS)}")
+    ALGORITHMS.get(algo)  # unknown -> one-line error listing the algorithms
     fields = {f.name for f in dataclasses.fields(PPOConfig)}
     unknown = sorted(set(overrides) - fields)
     if unknown:

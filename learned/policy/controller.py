@@ -29,6 +29,7 @@ import numpy as np
 from decentral.control.agents import command_slices
 from decentral.control.interface import Controller
 from decentral.control.observability import Observation
+from decentral.control.specs import drives, runs
 from decentral.errors import CheckpointError
 from decentral.learned.policy.checkpoint import (
     DEFAULT_SEED,
@@ -39,7 +40,6 @@ from decentral.learned.policy.checkpoint import (
     shipped_path,
     shipped_seeds,
 )
-from decentral.registry import drives, runs
 
 
 class PolicyMLP:

@@ -57,22 +57,22 @@ def _onnx() -> Any:
 
 def policy_controllers(policy: str) -> list[Any]:
     """The :class:`PolicyController` objects of a learned controller spec or checkpoint path."""
-    from decentral import registry
+    from decentral.control import specs
     from decentral.learned.policy.controller import PolicyController, load_controllers
 
     if policy.endswith(".pt") or Path(policy).is_file():
         return load_controllers(policy)
     try:
-        controllers = registry.build_team(policy).controllers
+        controllers = specs.build_team(policy).controllers
     except ConfigError as exc:
         if "=" in policy or not str(exc).startswith("no controller drives"):
             raise
-        controllers = registry._instances(policy, {})  # one agent's part: deployable alone
+        controllers = specs._instances(policy, {})  # one agent's part: deployable alone
     other = [c for c in controllers if not isinstance(c, PolicyController)]
     if other:
         learned = sorted(
             name
-            for name, target in registry.available_controllers().items()
+            for name, target in specs.available_controllers().items()
             if target.startswith("decentral.learned.")
         )
         names = ", ".join(getattr(c, "name", type(c).__name__) for c in other)

@@ -10,6 +10,7 @@ import pytest
 
 from decentral.control.interface import Task, Team
 from decentral.control.observability import Observation, get_observation_set
+from decentral.control.specs import build_team
 from decentral.controllers.mpc import (
     ArmMPC,
     BaseMPC,
@@ -24,7 +25,6 @@ from decentral.controllers.mpc import (
 )
 from decentral.episode.runner import run_episode
 from decentral.errors import ConfigError
-from decentral.registry import build_team
 from decentral.robot import LIMITS, Kinematics, spec
 from decentral.robot.unicycle import unicycle_step
 

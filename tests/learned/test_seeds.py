@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from decentral.api import resolve_controllers
+from decentral.control.specs import build_team, check_spec, declared_runs, split_run
 from decentral.errors import ConfigError, UnknownNameError
 from decentral.learned.algorithms.seeds import parse_seeds, ship_run, time_to_success, train_seeds
 from decentral.learned.policy.checkpoint import (
@@ -20,7 +21,6 @@ from decentral.learned.policy.checkpoint import (
     shipped_path,
     shipped_seeds,
 )
-from decentral.registry import build_team, check_spec, declared_runs, split_run
 
 ALGOS = ("sarl", "marl-global", "marl-partial")
 SMOKE = {"num_envs": 16, "num_steps": 8, "threads": 1, "total_steps": 256}
@@ -28,7 +28,7 @@ SMOKE = {"num_envs": 16, "num_steps": 8, "threads": 1, "total_steps": 256}
 RUNS_MODULE = """
 import numpy as np
 from decentral import Controller
-from decentral.registry import drives, runs
+from decentral.control.specs import drives, runs
 
 
 class Hold(Controller):

@@ -17,29 +17,27 @@ import importlib
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from decentral.errors import ConfigError
 from decentral.experiments.scenario import EpisodeSpec
+from decentral.registry import Registry
 
 Finish = Callable[[dict[str, Any]], None]
 Backend = Callable[[Sequence[EpisodeSpec], Finish, int], None]
 
 #: backend name -> the module whose ``run_specs`` it is (imported only when chosen)
-BACKENDS: dict[str, str] = {
-    "local": "decentral.experiments.backends.local",
-    "ray": "decentral.experiments.backends.ray",
-}
+BACKENDS: Registry[str] = Registry("backend")
+BACKENDS.register("local", "decentral.experiments.backends.local")
+BACKENDS.register("ray", "decentral.experiments.backends.ray")
 
 
 def check_backend(name: str) -> str:
-    """``name``, if a backend has it; else :class:`ConfigError` naming those accepted."""
-    if name not in BACKENDS:
-        raise ConfigError(f"unknown backend {name!r}; accepted: {', '.join(BACKENDS)}")
+    """``name``, if a backend has it; else :class:`UnknownNameError` naming those accepted."""
+    BACKENDS.get(name)
     return name
 
 
 def get_backend(name: str) -> Backend:
     """The ``run_specs`` function of the backend called ``name``."""
-    return importlib.import_module(BACKENDS[check_backend(name)]).run_specs
+    return importlib.import_module(BACKENDS.get(name)).run_specs
 
 
 __all__ = ["BACKENDS", "Backend", "Finish", "check_backend", "get_backend"]

@@ -46,6 +46,7 @@ from typing import Any
 from decentral.errors import ConfigError
 from decentral.experiments.jobs import failed_row, run_spec
 from decentral.experiments.scenario import EpisodeSpec
+from decentral.registry import CONTROLLER_GROUP, SIMULATOR_GROUP
 
 #: files never shipped from a package folder
 EXCLUDES = ["__pycache__", "*.pyc", "*.egg-info", ".git"]
@@ -54,7 +55,6 @@ _IGNORE = shutil.ignore_patterns(*EXCLUDES)
 _SUBPACKAGES = ("controllers", "learned", "scenarios")
 #: distributions never pinned: the cluster's Ray must be the driver's already
 _NOT_PINNED = {"ray", "decentral"}
-_CONTROLLER_GROUP, _SIMULATOR_GROUP = "decentral.controllers", "decentral.simulators"
 
 
 def _import_ray() -> Any:
@@ -98,10 +98,10 @@ def _needs(specs: Sequence[EpisodeSpec]) -> tuple[list[str], list[Distribution]]
         for part in _controller_parts(controller):
             if ":" in part:
                 modules.append(part.partition(":")[0])
-            elif (ep := _entry_point(_CONTROLLER_GROUP, part)) is not None:
+            elif (ep := _entry_point(CONTROLLER_GROUP, part)) is not None:
                 add_entry_point(ep)
     for dynamics in dict.fromkeys(s.dynamics for s in specs):
-        if (ep := _entry_point(_SIMULATOR_GROUP, dynamics)) is not None:
+        if (ep := _entry_point(SIMULATOR_GROUP, dynamics)) is not None:
             add_entry_point(ep)
     for spec in specs:
         if spec.condition_def is not None:

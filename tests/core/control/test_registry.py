@@ -10,7 +10,7 @@ from decentral import (
     resolve_controllers,
     run_episode,
 )
-from decentral.registry import declared_agents, drives, variant_of
+from decentral.control.specs import declared_agents, drives, variant_of
 
 
 def test_builtin_controllers_register_through_entry_points():
@@ -122,7 +122,7 @@ def test_module_class_specs_resolve_from_the_current_directory(tmp_path, monkeyp
     ],
 )
 def test_check_spec_accepts_what_build_team_builds(spec):
-    from decentral.registry import check_spec
+    from decentral.control.specs import check_spec
 
     assert check_spec(spec) == spec.strip()
 
@@ -145,14 +145,14 @@ def test_check_spec_accepts_what_build_team_builds(spec):
     ],
 )
 def test_check_spec_refuses_without_building(spec, message, monkeypatch):
-    from decentral import registry
+    from decentral.control import specs
 
     def no_building(spec, params):  # pragma: no cover - must not be called
         raise AssertionError("check_spec built a controller")
 
-    monkeypatch.setattr(registry, "_instances", no_building)
+    monkeypatch.setattr(specs, "_instances", no_building)
     with pytest.raises(ConfigError, match=message):
-        registry.check_spec(spec)
+        specs.check_spec(spec)
 
 
 @pytest.mark.parametrize(
@@ -168,6 +168,6 @@ def test_check_spec_refuses_without_building(spec, message, monkeypatch):
     ],
 )
 def test_split_controllers_reads_per_agent_mixes_among_names(values, specs):
-    from decentral.registry import split_controllers
+    from decentral.control.specs import split_controllers
 
     assert split_controllers(values) == specs

@@ -70,7 +70,7 @@ def test_same_seed_same_numbers():
 
 @pytest.mark.parametrize("dynamics", ["kinematic", "wheeled"])
 def test_arm_torque_never_exceeds_its_limit(dynamics):
-    from decentral.registry import build_team
+    from decentral.control.specs import build_team
 
     for name, target in (("mpc-centralized", [-2.0, -1.0, 0.4]), ("ikpi-centralized", [1, 1, 1])):
         result = run_episode(build_team(name), target, duration=3.0, simulator=dynamics)

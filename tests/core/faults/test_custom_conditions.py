@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from test_cli import _cli
 
+from decentral import registry
 from decentral.errors import ConfigError, UnknownNameError
 from decentral.experiments.scenario import EpisodeSpec, parse_scenario
 from decentral.faults import conditions
@@ -24,6 +25,7 @@ from decentral.faults.conditions import (
     register_condition,
 )
 from decentral.fingerprint import canonical, fingerprint
+from decentral.registry import CONDITION_GROUP
 
 CAP = """
 from decentral.faults.conditions import Condition, ScaleCommands
@@ -57,12 +59,12 @@ def _module(tmp_path, monkeypatch, name: str, text: str = CAP.format(factor=0.5)
 @pytest.fixture
 def fake_entry_points(monkeypatch):
     def install(*points: tuple[str, str]) -> None:
-        found = [EntryPoint(name, value, conditions.GROUP) for name, value in points]
-        monkeypatch.setattr(conditions, "entry_points", lambda group: found)
-        conditions._entry_points.cache_clear()
+        found = [EntryPoint(name, value, CONDITION_GROUP) for name, value in points]
+        monkeypatch.setattr(registry, "entry_points", lambda group: found)
+        conditions.CONDITION_REGISTRY.rescan()
 
     yield install
-    conditions._entry_points.cache_clear()
+    conditions.CONDITION_REGISTRY.rescan()
 
 
 def test_the_entry_point_group_is_read(fake_entry_points):
@@ -72,13 +74,13 @@ def test_the_entry_point_group_is_read(fake_entry_points):
     assert combo.name == "disabled_arm+speed_cap" and len(combo.faults) == 2
     with pytest.raises(ConfigError, match=r"condition 'bad' .* is not a Condition \(got int\)"):
         get_condition("bad")
-    with pytest.raises(UnknownNameError, match=r"accepted: nominal, .*speed_cap, bad, package"):
+    with pytest.raises(UnknownNameError, match=r"accepted: nominal, .*bad, speed_cap, package"):
         get_condition("speed_capp")
 
 
 def test_an_entry_point_reusing_a_built_in_name_is_left_out_with_a_warning(fake_entry_points):
     fake_entry_points(("weak_base", "plugins:speed_cap"))
-    with pytest.warns(UserWarning, match="'weak_base' .* reuses a built-in name"):
+    with pytest.warns(UserWarning, match="'weak_base' .* reuses the name of one registered"):
         assert conditions.available_conditions().count("weak_base") == 1
     assert get_condition("weak_base").faults == (ScaleCommands("base", 0.3),)
 
@@ -150,7 +152,7 @@ FRESH = """
 import json, pickle, sys
 import decentral.faults.conditions as conditions
 from decentral.experiments.scenario import EpisodeSpec
-lazy = conditions._entry_points.cache_info().currsize == 0  # importing scans nothing
+lazy = not conditions.CONDITION_REGISTRY.scanned  # importing scans nothing
 spec = pickle.loads(open(sys.argv[1], "rb").read())  # as a worker gets it: cwd not on the path
 fields = json.loads(sys.argv[2])
 fresh = EpisodeSpec(**{**fields, "target": tuple(fields["target"])})
