@@ -14,7 +14,7 @@ The entry-point groups plug-ins use, each named here once:
 * :data:`CONDITION_GROUP` ``decentral.conditions`` -- :class:`~decentral.Condition` objects;
 * :data:`CLI_GROUP` ``decentral.cli`` -- ``register(app)`` callables adding CLI commands;
 * :data:`BENCHMARK_GROUP` ``decentral.benchmarks`` -- functions run by ``decentral bench NAME``;
-* :data:`EXPORTER_GROUP` ``decentral.exporters`` -- ``function(source, path)`` for
+* :data:`EXPORT_GROUP` ``decentral.exporters`` -- ``function(source, path)`` for
   ``decentral export KIND``;
 * :data:`SHIPPED_GROUP` ``decentral.shipped`` -- functions returning a plug-in's shipped
   results.
@@ -23,9 +23,9 @@ The entry-point groups plug-ins use, each named here once:
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from importlib.metadata import EntryPoint, entry_points
-from typing import Any, Generic, TypeVar
+from typing import Generic, TypeVar
 
 from decentral.errors import ConfigError, UnknownNameError
 
@@ -34,7 +34,7 @@ SIMULATOR_GROUP = "decentral.simulators"
 CONDITION_GROUP = "decentral.conditions"
 CLI_GROUP = "decentral.cli"
 BENCHMARK_GROUP = "decentral.benchmarks"
-EXPORTER_GROUP = "decentral.exporters"
+EXPORT_GROUP = "decentral.exporters"
 SHIPPED_GROUP = "decentral.shipped"
 
 T = TypeVar("T")
@@ -179,33 +179,14 @@ class Registry(Generic[T]):
         return UnknownNameError(self.kind, name, [*self.names(), *self.forms])
 
 
-def each(registry: Registry[Any], warn: Callable[[str], None]) -> Iterator[tuple[str, Any]]:
-    """``(name, object)`` for every name of ``registry``; one that fails to load is passed to
-    ``warn`` as one line and left out (what a plug-in loader wants: the rest still works)."""
-    for name in registry.names():
-        try:
-            yield name, registry.get(name)
-        except ConfigError as exc:
-            warn(f"{exc}; left out")
-
-
 __all__ = [
     "BENCHMARK_GROUP",
     "CLI_GROUP",
     "CONDITION_GROUP",
     "CONTROLLER_GROUP",
-    "EXPORTER_GROUP",
+    "EXPORT_GROUP",
     "SHIPPED_GROUP",
     "SIMULATOR_GROUP",
     "Registry",
-    "each",
     "one_line",
 ]
-
-
-def __getattr__(name: str) -> Any:  # TEMPORARY until the CLI imports decentral.control.specs
-    if name not in ("available_controllers", "build_team", "declared_runs", "split_controllers"):
-        raise AttributeError(name)
-    import importlib
-
-    return getattr(importlib.import_module("decentral.control" + ".specs"), name)

@@ -16,20 +16,17 @@ from decentral.cli import (  # noqa: F401  (each module registers its commands)
     reporting,
     sweeping,
 )
-from decentral.cli.root import (
-    BENCHMARK_GROUP,
-    CLI_GROUP,
-    EXPORT_GROUP,
-    app,
-    bench_app,
-    load_plugins,
-    main,
-)
+from decentral.cli.export import EXPORTERS
+from decentral.cli.root import BENCHMARKS, CLI_PLUGINS, app, bench_app, load_plugins, main
 from decentral.cli.tables import summary_lines
+from decentral.registry import BENCHMARK_GROUP, CLI_GROUP, EXPORT_GROUP
 
 __all__ = [
+    "BENCHMARKS",
     "BENCHMARK_GROUP",
     "CLI_GROUP",
+    "CLI_PLUGINS",
+    "EXPORTERS",
     "EXPORT_GROUP",
     "app",
     "bench_app",

@@ -12,6 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from decentral.cli.options import (
     _ADDRESS_HELP,
+    _BACKEND_HELP,
     _RAY_PIP_HELP,
     _BenchControllers,
     _check_overrides,
@@ -36,7 +37,7 @@ def bench_paper(
     workers: Annotated[
         int, typer.Option(help="parallel worker processes (default: all cores)")
     ] = 0,
-    backend: Annotated[str, typer.Option(help="local | ray")] = "local",
+    backend: Annotated[str, typer.Option(help=_BACKEND_HELP)] = "local",
     address: Annotated[str | None, typer.Option(help=_ADDRESS_HELP)] = None,
     ray_pip: Annotated[bool, typer.Option("--ray-pip/--no-ray-pip", help=_RAY_PIP_HELP)] = True,
     out: Annotated[Path, typer.Option(help="results folder (resumable)")] = Path("results/paper"),
@@ -80,8 +81,8 @@ def bench_paper(
 
 
 def _film(scenario, choice: str, out: Path) -> None:
+    from decentral.control.specs import build_team
     from decentral.episode.video import record_episode
-    from decentral.registry import build_team
 
     parts = choice.split("/")
     if len(parts) not in (3, 4):

@@ -46,13 +46,13 @@ def run(
 ) -> None:
     """Run one episode and print its metrics."""
     from decentral.analysis.plots import plot_distance
+    from decentral.control.specs import build_team
     from decentral.episode.metrics import OPTIMUM_METRICS, unknown_optimum
     from decentral.episode.runner import run_episode
     from decentral.experiments.provenance import provenance
     from decentral.experiments.scenario import check_dynamics
     from decentral.experiments.storage import prepare_output_dir, write_json_atomic
     from decentral.faults.conditions import get_condition
-    from decentral.registry import build_team
     from decentral.task.targets import parse_target
 
     _positive(duration, "--duration")

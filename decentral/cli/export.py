@@ -2,13 +2,35 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from decentral.cli.root import EXPORT_GROUP, _entry_points, app, console
+from decentral.cli.root import app, console
 from decentral.errors import ConfigError
+from decentral.registry import EXPORT_GROUP, Registry
+
+
+def _urdf(path: Path) -> None:
+    from decentral.robot import export_urdf
+
+    export_urdf(path)
+
+
+def _mjcf(path: Path) -> None:
+    from decentral.robot import export_mjcf
+
+    export_mjcf(path)
+
+
+#: export kinds: the robot model's formats (``FILE``), then the ``decentral.exporters``
+#: entry points, each ``function(source, path)`` returning what to print (``SOURCE FILE``)
+EXPORTERS: Registry[Callable[..., str | None]] = Registry("export kind", EXPORT_GROUP)
+EXPORTERS.register("urdf", _urdf)
+EXPORTERS.register("mjcf", _mjcf)
+_MODEL_FORMATS = ("urdf", "mjcf")
 
 
 @app.command()
@@ -20,24 +42,19 @@ def export(
 ) -> None:
     """Export the composed Husky + Panda model (urdf FILE, mjcf FILE), or what a plug-in
     of the decentral.exporters entry points exports (onnx POLICY FILE: a learned policy)."""
-    from decentral.robot import export_mjcf, export_urdf
-
-    writers = {"urdf": export_urdf, "mjcf": export_mjcf}
-    plugins = {ep.name: ep for ep in _entry_points(EXPORT_GROUP) if ep.name not in writers}
-    if kind not in writers and kind not in plugins:
-        raise ConfigError(
-            f"unknown export kind {kind!r}; accepted: {', '.join([*writers, *plugins])}"
-        )
-    usage = "FILE" if kind in writers else "SOURCE FILE"
+    if kind not in EXPORTERS:
+        raise EXPORTERS.unknown(kind)
+    usage = "FILE" if kind in _MODEL_FORMATS else "SOURCE FILE"
     if len(args) != len(usage.split()):
         raise ConfigError(f"export {kind} takes {usage}, got {len(args)} argument(s)")
-    if kind in plugins:
-        message = plugins[kind].load()(args[0], Path(args[1]))
+    exporter = EXPORTERS.get(kind)
+    if kind not in _MODEL_FORMATS:
+        message = exporter(args[0], Path(args[1]))
         console.print(message or f"wrote {args[1]}", markup=False, highlight=False, soft_wrap=True)
         return
     path = Path(args[0])
     try:
-        writers[kind](path)
+        exporter(path)
     except OSError as exc:
         raise ConfigError(f"cannot write {path}: {exc.strerror}") from None
     console.print(f"wrote {path}")

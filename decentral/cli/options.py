@@ -7,6 +7,8 @@ from typing import Annotated
 import typer
 
 from decentral.errors import ConfigError
+from decentral.experiments.backends import BACKENDS
+from decentral.registry import CONDITION_GROUP
 
 
 def _positive(value: float, name: str) -> float:
@@ -15,8 +17,10 @@ def _positive(value: float, name: str) -> float:
     return value
 
 
+#: ``--backend``'s help: the backends' names
+_BACKEND_HELP = " | ".join(BACKENDS.names())
 _CONDITION_HELP = (
-    "condition: a name from `decentral list` (entry points 'decentral.conditions' included) "
+    f"condition: a name from `decentral list` (entry points '{CONDITION_GROUP}' included) "
     "or package.module:NAME naming a Condition (./module.py is found too); compose with '+', "
     "e.g. nominal+mymod:speed_cap; a severity NAME(S) and a window NAME@ON or NAME@ON-OFF "
     "[s], e.g. 'weak_arm(0.5)@3', 'disabled_base@1-4' (docs/conditions_metrics.md)"
@@ -24,7 +28,7 @@ _CONDITION_HELP = (
 
 
 def _specs(values: list[str] | None) -> list[str] | None:
-    from decentral.registry import split_controllers
+    from decentral.control.specs import split_controllers
 
     return split_controllers(values)
 

@@ -38,12 +38,13 @@ import signal
 import sys
 import warnings
 from collections.abc import Callable
-from importlib.metadata import EntryPoint, entry_points
+from typing import Any
 
 import typer
 from rich.console import Console
 
 from decentral.errors import ConfigError, DecentralError, interrupted
+from decentral.registry import BENCHMARK_GROUP, CLI_GROUP, Registry, one_line
 
 app = typer.Typer(
     help="Compare centralized and decentralized control of a Husky + Panda mobile manipulator.",
@@ -64,24 +65,20 @@ def _say(console_: Console, text: str) -> None:
     console_.print(text, markup=False, highlight=False, soft_wrap=True)
 
 
-CLI_GROUP = "decentral.cli"
-BENCHMARK_GROUP = "decentral.benchmarks"
-EXPORT_GROUP = "decentral.exporters"
+#: ``register(app)`` callables that add commands to the root app: the ``decentral.cli``
+#: entry points
+CLI_PLUGINS: Registry[Callable[[typer.Typer], None]] = Registry("CLI plug-in", CLI_GROUP)
+#: functions that become ``decentral bench NAME``: the ``decentral.benchmarks`` entry points
+BENCHMARKS: Registry[Callable[..., dict | str | None]] = Registry("benchmark", BENCHMARK_GROUP)
 
 
-def _entry_points(group: str) -> list[EntryPoint]:
-    return sorted(entry_points(group=group), key=lambda ep: ep.name)
-
-
-def _warn(ep: EntryPoint, exc: BaseException) -> None:
-    reason = " ".join(f"{type(exc).__name__}: {exc}".split())
-    err.print(
-        f"decentral: warning: plug-in {ep.name!r} ({ep.group} = {ep.value}) failed to load "
-        f"and is left out: {reason}",
-        markup=False,
-        highlight=False,
-        soft_wrap=True,
-    )
+def _warn(registry: Registry[Any], name: str, exc: BaseException) -> None:
+    """One warning line: the plug-in ``name`` of ``registry`` is left out, and why."""
+    ep = registry.entry_point(name)
+    where = f" ({ep.group} = {ep.value})" if ep is not None else ""
+    cause = exc.__cause__ if exc.__cause__ is not None else exc
+    _say(err, f"decentral: warning: plug-in {name!r}{where} failed to load and is left out: "
+              f"{one_line(cause)}")  # fmt: skip
 
 
 def _benchmark_command(function: Callable[..., dict | str | None]) -> Callable[..., None]:
@@ -101,24 +98,29 @@ def _benchmark_command(function: Callable[..., dict | str | None]) -> Callable[.
 
 def load_plugins(root: typer.Typer = app, bench: typer.Typer = bench_app) -> None:
     """Add the commands of the ``decentral.cli`` and ``decentral.benchmarks`` entry points
-    (see the module docstring); one that fails to load is left out with a warning."""
-    for ep in _entry_points(CLI_GROUP):
+    (see the module docstring); one that fails to load is left out with a warning.
+
+    Args:
+        root: the app each ``register(app)`` of :data:`CLI_PLUGINS` is called with.
+        bench: the ``bench`` group each of :data:`BENCHMARKS` becomes a command of.
+    """
+    for name in CLI_PLUGINS.names():
         try:
-            ep.load()(root)
+            CLI_PLUGINS.get(name)(root)
         except Exception as exc:
-            _warn(ep, exc)
+            _warn(CLI_PLUGINS, name, exc)
     taken = {info.name for info in bench.registered_commands}
-    for ep in _entry_points(BENCHMARK_GROUP):
+    for name in BENCHMARKS.names():
         try:
-            if ep.name in taken:
-                raise ValueError(f"'bench {ep.name}' exists already")
-            function = ep.load()
+            if name in taken:
+                raise ValueError(f"'bench {name}' exists already")
+            function = BENCHMARKS.get(name)
             if not callable(function):
-                raise TypeError(f"{ep.value} is not a function")
-            bench.command(ep.name)(_benchmark_command(function))
-            taken.add(ep.name)
+                raise TypeError(f"{BENCHMARKS.entry_point(name).value} is not a function")
+            bench.command(name)(_benchmark_command(function))
+            taken.add(name)
         except Exception as exc:
-            _warn(ep, exc)
+            _warn(BENCHMARKS, name, exc)
 
 
 _plugins_loaded = False

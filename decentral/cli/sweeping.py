@@ -10,6 +10,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from decentral.cli.options import (
     _ADDRESS_HELP,
+    _BACKEND_HELP,
     _CONTROLLERS_HELP,
     _RAY_PIP_HELP,
     _check_overrides,
@@ -126,7 +127,7 @@ def sweep_cmd(
         bool, typer.Option(help="run the failed episodes in --out again (default: keep them)")
     ] = False,
     workers: Annotated[int, typer.Option(help="parallel worker processes")] = 1,
-    backend: Annotated[str, typer.Option(help="local | ray")] = "local",
+    backend: Annotated[str, typer.Option(help=_BACKEND_HELP)] = "local",
     address: Annotated[str | None, typer.Option(help=_ADDRESS_HELP)] = None,
     ray_pip: Annotated[bool, typer.Option("--ray-pip/--no-ray-pip", help=_RAY_PIP_HELP)] = True,
     dynamics: Annotated[

@@ -109,14 +109,13 @@ def test_every_command_has_help(monkeypatch, capsys):
         assert code == 0 and "Usage" in out
 
 
-def test_plug_ins_add_commands_and_benchmarks(monkeypatch, capsys):
+def test_plug_ins_add_commands_and_benchmarks(monkeypatch, capsys, request):
     from importlib.metadata import EntryPoint
 
     import typer
     from typer.testing import CliRunner
 
-    from decentral import cli
-    from decentral.cli import root as cli_root
+    from decentral import cli, registry
 
     points = {
         cli.CLI_GROUP: [EntryPoint("hello", "plugins:register_hello", cli.CLI_GROUP)],
@@ -126,10 +125,16 @@ def test_plug_ins_add_commands_and_benchmarks(monkeypatch, capsys):
             EntryPoint("printing", "plugins:printing_bench", cli.BENCHMARK_GROUP),
         ],
     }
-    monkeypatch.setattr(cli_root, "_entry_points", lambda group: points[group])
+    monkeypatch.setattr(registry, "entry_points", lambda group: points[group])
+    for plugins in (cli.CLI_PLUGINS, cli.BENCHMARKS):
+        plugins.rescan()
+        request.addfinalizer(plugins.rescan)  # forget the fakes after
     root, bench = typer.Typer(), typer.Typer(help="benchmarks")
     root.add_typer(bench, name="bench")
     cli.load_plugins(root, bench)
+    assert cli.CLI_PLUGINS.names() == ["hello"] and cli.BENCHMARKS.names() == [
+        "printing", "text", "tiny"
+    ]  # fmt: skip
     assert capsys.readouterr().err == ""
     runner = CliRunner()
     assert runner.invoke(root, ["hello", "--name", "you"]).output == "hello you\n"
