@@ -11,6 +11,7 @@ import typer
 from rich.console import Console
 
 from decentral.errors import ConfigError
+from decentral.learned.algorithms.splits import ALGORITHMS
 
 console = Console()
 
@@ -22,7 +23,7 @@ _RAY_PIP_HELP = (
 
 
 def train(
-    algo: Annotated[str, typer.Argument(help="sarl | marl-global | marl-partial")],
+    algo: Annotated[str, typer.Argument(help=" | ".join(ALGORITHMS.names()))],
     out: Annotated[
         Path | None,
         typer.Option(help="folder [default: runs/train; with --seeds runs/seeds]"),
@@ -62,7 +63,6 @@ def train(
     On the same machine, the same seed gives bit-identical weights.
     On another machine, it gives a statistically equivalent policy: the weights may differ."""
     from decentral.experiments.storage import prepare_output_dir
-    from decentral.learned.algorithms.ppo import ALGORITHMS
     from decentral.learned.algorithms.seeds import parse_seeds, train_seeds
     from decentral.learned.algorithms.train import train as run_training
     from decentral.learned.policy.checkpoint import shipped_path

@@ -59,7 +59,8 @@ def available_controllers() -> dict[str, str]:
     for name in CONTROLLERS.names():
         ep = CONTROLLERS.entry_point(name)
         obj = CONTROLLERS.registered.get(name)
-        out[name] = ep.value if ep else f"{obj.__module__}:{obj.__qualname__}"
+        qualname = getattr(obj, "__qualname__", type(obj).__qualname__)
+        out[name] = ep.value if ep else f"{obj.__module__}:{qualname}"
     return out
 
 

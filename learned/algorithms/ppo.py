@@ -1,7 +1,7 @@
 """PPO (SARL) and MAPPO (MARL) on the batched reaching model, in one readable loop.
 
 The three methods of the paper differ only in how the actors are split
-(:data:`ACTOR_SPLITS`); everything else is shared:
+(:data:`~decentral.learned.algorithms.splits.ACTOR_SPLITS`); everything else is shared:
 
 * ``sarl``          one actor on the global observation drives base and arm;
 * ``marl-global``   a base actor and an arm actor, each on the global observation;
@@ -30,6 +30,7 @@ from torch import nn
 
 from decentral.control.agents import command_slices
 from decentral.control.observability import get_observation_set
+from decentral.learned.algorithms.splits import ALGORITHMS
 from decentral.learned.model.batched import (
     STATE_SIZE,
     BatchedReach,
@@ -37,18 +38,9 @@ from decentral.learned.model.batched import (
     RewardConfig,
     signal_slices,
 )
-from decentral.registry import Registry
 from decentral.robot import LIMITS
 from decentral.task.reach import SUCCESS_TOL
 
-ActorSplit = tuple[tuple[tuple[str, ...], str], ...]
-#: algorithm -> its actors as (agents driven, observation set)
-ALGORITHMS: Registry[ActorSplit] = Registry("algorithm")
-ALGORITHMS.register("sarl", ((("base", "arm"), "global"),))
-ALGORITHMS.register("marl-global", ((("base",), "global"), (("arm",), "global")))
-ALGORITHMS.register("marl-partial", ((("base",), "local"), (("arm",), "local")))
-#: the actor splits by algorithm (the registry's live dict)
-ACTOR_SPLITS: dict[str, ActorSplit] = ALGORITHMS.registered
 ALGOS = tuple(ALGORITHMS.names())
 #: where each agent's commands sit in the whole robot's normalised action vector
 ACTION_SLICES = command_slices()

@@ -23,7 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from decentral.errors import ConfigError, interrupted
-from decentral.learned.algorithms.ppo import ALGORITHMS, ALGOS
+from decentral.learned.algorithms.ppo import ALGOS
+from decentral.learned.algorithms.splits import ALGORITHMS
 from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir, shipped_seeds
 
 SEED_FORMS = "a seed N, a range A-B or a list such as 1,3,7 (mixable: 1-3,7)"

@@ -19,7 +19,8 @@ from typing import Any
 from decentral.errors import ConfigError
 from decentral.experiments.provenance import provenance
 from decentral.fingerprint import fingerprint
-from decentral.learned.algorithms.ppo import ALGORITHMS, PPOConfig, TrainResult, learn
+from decentral.learned.algorithms.ppo import PPOConfig, TrainResult, learn
+from decentral.learned.algorithms.splits import ALGORITHMS
 from decentral.learned.model.batched import ModelConfig, RewardConfig
 from decentral.learned.policy.checkpoint import config_dict, save_checkpoint
 from decentral.task.reach import SUCCESS_TOL

@@ -20,6 +20,27 @@ def test_builtin_controllers_register_through_entry_points():
     assert available_controllers()["ikpi-base"] == "decentral.controllers.ikpi:BaseIKPI"
 
 
+def test_a_controller_entry_point_that_fails_to_load_is_one_line(monkeypatch, request):
+    from importlib.metadata import EntryPoint, entry_points
+
+    from decentral import registry
+    from decentral.control.specs import CONTROLLERS
+
+    group = registry.CONTROLLER_GROUP
+    broken = EntryPoint("broken-controller", "no_such_module_here:Ctrl", group)
+    found = [*entry_points(group=group), broken]
+    monkeypatch.setattr(registry, "entry_points", lambda group: found)
+    CONTROLLERS.rescan()
+    request.addfinalizer(CONTROLLERS.rescan)  # the real group again after
+    assert available_controllers()["broken-controller"] == "no_such_module_here:Ctrl"
+    message = (
+        r"^controller 'broken-controller' \(decentral.controllers = no_such_module_here:Ctrl\) "
+        r"failed to load: ModuleNotFoundError: No module named 'no_such_module_here'$"
+    )
+    with pytest.raises(ConfigError, match=message):
+        build_team("broken-controller")
+
+
 def test_custom_controller_from_a_test_file_runs_through_module_class():
     team = build_team("plugins:DriveForward")
     result = run_episode(team, [3.0, 0.0, 1.0], duration=2.0)
