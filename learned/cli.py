@@ -11,6 +11,7 @@ import typer
 from rich.console import Console
 
 from decentral.errors import ConfigError
+from decentral.learned.algorithms.splits import ALGORITHMS
 
 console = Console()
 
@@ -22,7 +23,7 @@ _RAY_PIP_HELP = (
 
 
 def train(
-    algo: Annotated[str, typer.Argument(help="sarl | marl-global | marl-partial")],
+    algo: Annotated[str, typer.Argument(help=" | ".join(ALGORITHMS.names()))],
     out: Annotated[
         Path | None,
         typer.Option(help="folder [default: runs/train; with --seeds runs/seeds]"),
@@ -75,8 +76,8 @@ def train(
     shipped_file = shipped_path(algo, None, rewards[reward], ".json")
     if not shipped_file.is_file():  # the tuned seeds' defaults
         shipped_file = shipped_path(algo, None, None, ".json")
-    if algo not in ("sarl", "marl-global", "marl-partial") or not shipped_file.is_file():
-        raise ConfigError(f"unknown algorithm {algo!r}; accepted: sarl, marl-global, marl-partial")
+    if algo not in ALGORITHMS or not shipped_file.is_file():
+        raise ALGORITHMS.unknown(algo)
     shipped = json.loads(shipped_file.read_text())
     steps = shipped["config"]["total_steps"] if steps is None else steps
     eval_every = _shipped_eval_every(shipped) if eval_every is None else eval_every

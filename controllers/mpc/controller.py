@@ -39,15 +39,14 @@ import numpy as np
 
 from decentral.control.interface import Controller, Task
 from decentral.control.observability import Observation
+from decentral.control.specs import drives
 from decentral.controllers.mpc import problems
 from decentral.controllers.mpc.ocp import MultipleShootingOCP, OCPProblem, SolverOptions
 from decentral.controllers.mpc.problems import Weights
 from decentral.controllers.mpc.solvers import DEFAULT_SOLVER
 from decentral.controllers.mpc.warm_start import Shift, resample
 from decentral.episode.world import DEFAULT_CONTROL_DT
-from decentral.registry import drives
 from decentral.robot import LIMITS
-
 
 #: the OCPs built in this process, by :meth:`RecedingHorizonMPC.problem_key` (a sweep builds
 #: a team per episode; the symbolic build takes ~0.3 s, a copy of a built OCP a few ms);

@@ -11,7 +11,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from decentral.registry import available_controllers, split_run
+from decentral.control.specs import available_controllers, split_run
 from decentral.robot.mujoco_model import PHYSICS_DT, build_model, set_configuration
 from decentral.robot.spec import ARM_HOME
 

@@ -1,7 +1,7 @@
 """PPO (SARL) and MAPPO (MARL) on the batched reaching model, in one readable loop.
 
 The three methods of the paper differ only in how the actors are split
-(:data:`ACTOR_SPLITS`); everything else is shared:
+(:data:`~decentral.learned.algorithms.splits.ACTOR_SPLITS`); everything else is shared:
 
 * ``sarl``          one actor on the global observation drives base and arm;
 * ``marl-global``   a base actor and an arm actor, each on the global observation;
@@ -32,7 +32,7 @@ from torch import nn
 
 from decentral.control.agents import command_slices
 from decentral.control.observability import get_observation_set
-from decentral.errors import ConfigError
+from decentral.learned.algorithms.splits import ALGORITHMS
 from decentral.learned.model.batched import (
     STATE_SIZE,
     BatchedReach,
@@ -43,13 +43,7 @@ from decentral.learned.model.batched import (
 from decentral.learned.model.networks import Actor, RunningMeanStd, mlp
 from decentral.task.reach import SUCCESS_TOL
 
-#: algorithm -> actors as (agents driven, observation set)
-ACTOR_SPLITS: dict[str, tuple[tuple[tuple[str, ...], str], ...]] = {
-    "sarl": ((("base", "arm"), "global"),),
-    "marl-global": ((("base",), "global"), (("arm",), "global")),
-    "marl-partial": ((("base",), "local"), (("arm",), "local")),
-}
-ALGOS = tuple(ACTOR_SPLITS)
+ALGOS = tuple(ALGORITHMS.names())
 #: where each agent's commands sit in the whole robot's normalised action vector
 ACTION_SLICES = command_slices()
 
@@ -113,8 +107,7 @@ class PPOConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self) -> None:
-        if self.algo not in ACTOR_SPLITS:
-            raise ConfigError(f"unknown algorithm {self.algo!r}; accepted: {', '.join(ALGOS)}")
+        ALGORITHMS.get(self.algo)  # unknown -> one-line error listing the algorithms
         if self.observation_set is not None:
             get_observation_set(self.observation_set)  # unknown -> one-line error
         if self.gamma is None:
@@ -144,7 +137,7 @@ def actor_specs(algo: str, observation_set: str | None = None) -> list[ActorSpec
     """The actors of ``algo``, each on its method's set or on ``observation_set``."""
     slices = signal_slices()
     specs = []
-    for agents, method_set in ACTOR_SPLITS[algo]:
+    for agents, method_set in ALGORITHMS.get(algo):
         set_name = observation_set or method_set
         layout = get_observation_set(set_name).layout(agents[0])
         obs_index = torch.cat([torch.arange(slices[s].start, slices[s].stop) for s, _ in layout])
