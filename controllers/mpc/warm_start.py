@@ -17,7 +17,7 @@ def resample(values: np.ndarray, fraction: float) -> np.ndarray:
 
 
 class Shift:
-    """The warm start of :meth:`~decentral.controllers.mpc.controller.RecedingHorizonMPC._shift` from a plan, as a few vectorised
+    """The warm start of ``RecedingHorizonMPC._shift`` from a plan, as a few vectorised
     index operations on the decision vector: per row ``k`` read at ``t = min(k + f, last)``,
     ``v[j] + (v[j + 1] - v[j]) (t - j)`` with ``j = floor(t)`` -- ``np.interp``'s formula
     (its slope's division by the grid step 1.0 is exact), so the same numbers."""
