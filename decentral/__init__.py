@@ -10,36 +10,53 @@ run from the repository root after a plain ``pip install .``: the local ``decent
 folder shadows the installed package), :mod:`decentral._source_tree` maps them the same way.
 """
 
+import importlib
+from typing import Any
+
 import decentral._source_tree  # noqa: F401  (first: maps the plug-in folders)
-from decentral.api import load_results, resolve_controllers, run, sweep
-from decentral.control.agents import AGENT_NAMES, AGENTS, Agent
-from decentral.control.interface import Controller, Task, Team
-from decentral.control.observability import (
-    OBSERVATION_SETS,
-    SIGNALS,
-    Observation,
-    ObservationSet,
-    get_observation_set,
-    register_observation_set,
-)
-from decentral.episode.metrics import summarize
-from decentral.episode.runner import EpisodeResult, run_episode
-from decentral.episode.world import World
-from decentral.errors import (
-    CheckpointError,
-    ConfigError,
-    ControllerError,
-    DecentralError,
-    ModelError,
-    ObservationError,
-    ScenarioError,
-    SimulationError,
-    UnknownNameError,
-)
-from decentral.experiments.scenario import Scenario, load_scenario
-from decentral.faults.conditions import CONDITIONS, Condition, get_condition, register_condition
-from decentral.registry import available_controllers, build_team
-from decentral.task.targets import TARGETS
+
+#: each public name and the module that defines it: imported on first use (PEP 562), so
+#: ``import decentral`` loads neither MuJoCo nor Pinocchio nor the robot's URDF
+_SOURCES = {
+    **dict.fromkeys(("load_results", "resolve_controllers", "run", "sweep"), "decentral.api"),
+    **dict.fromkeys(("AGENT_NAMES", "AGENTS", "Agent"), "decentral.control.agents"),
+    **dict.fromkeys(("Controller", "Task", "Team"), "decentral.control.interface"),
+    **dict.fromkeys(
+        (
+            "OBSERVATION_SETS",
+            "SIGNALS",
+            "Observation",
+            "ObservationSet",
+            "get_observation_set",
+            "register_observation_set",
+        ),
+        "decentral.control.observability",
+    ),
+    "summarize": "decentral.episode.metrics",
+    **dict.fromkeys(("EpisodeResult", "run_episode"), "decentral.episode.runner"),
+    "World": "decentral.episode.world",
+    **dict.fromkeys(
+        (
+            "CheckpointError",
+            "ConfigError",
+            "ControllerError",
+            "DecentralError",
+            "ModelError",
+            "ObservationError",
+            "ScenarioError",
+            "SimulationError",
+            "UnknownNameError",
+        ),
+        "decentral.errors",
+    ),
+    **dict.fromkeys(("Scenario", "load_scenario"), "decentral.experiments.scenario"),
+    **dict.fromkeys(
+        ("CONDITIONS", "Condition", "get_condition", "register_condition"),
+        "decentral.faults.conditions",
+    ),
+    **dict.fromkeys(("available_controllers", "build_team"), "decentral.registry"),
+    "TARGETS": "decentral.task.targets",
+}
 
 __version__ = "0.1.0"
 
@@ -83,3 +100,15 @@ __all__ = [
     "summarize",
     "sweep",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """The public ``name``, imported from its module on first use and kept."""
+    if name not in _SOURCES:
+        raise AttributeError(f"module 'decentral' has no attribute {name!r}")
+    value = globals()[name] = getattr(importlib.import_module(_SOURCES[name]), name)
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -11,8 +11,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from decentral.api import load_results
-
 #: the figures :func:`side_by_side` compares
 COMPARED = ("gap_mean", "gap_median", "gap_p90", "reached_optimum", "success", "failed")
 
@@ -25,6 +23,8 @@ def summarise(*results: str | Path) -> pd.DataFrame:
     time. Episodes whose optimum is unknown (NaN: a fault declares no effect on reach) are
     left out of the gap figures and the reached-optimum rate and counted in a
     ``gap_unknown`` column, there only when some are."""
+    from decentral.api import load_results  # the front door loads the episode runner
+
     return summarise_frame(pd.concat([load_results(r) for r in results], ignore_index=True))
 
 

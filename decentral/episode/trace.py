@@ -10,7 +10,7 @@ import numpy as np
 
 from decentral.control.agents import AGENTS
 from decentral.control.observability import SIGNALS
-from decentral.simulators.base import ARM_TORQUE
+from decentral.robot.state import ARM_TORQUE
 
 
 @dataclass

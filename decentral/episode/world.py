@@ -26,11 +26,10 @@ from decentral.faults.conditions import Condition, get_condition
 from decentral.faults.timed import windows
 from decentral.robot import LIMITS, Limits, spec
 from decentral.simulators import Actuation, InitialState, Simulator, make_simulator
-from decentral.task.reach import CONTROL_DT, EPISODE_DURATION
+from decentral.task.reach import CONTROL_DT, DEFAULT_SIMULATOR, EPISODE_DURATION
 
 DEFAULT_CONTROL_DT = CONTROL_DT
 DEFAULT_DURATION = EPISODE_DURATION
-DEFAULT_SIMULATOR = "kinematic"
 #: a command beyond this many times its velocity limit draws a warning (once per episode and
 #: agent): it is clipped like any other, but it is likely a bug (a unit, a gain)
 FAR_CLIP_FACTOR = 10.0

@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 from decentral.control.observability import OBSERVATION_SETS, ObservationSet
-from decentral.episode.runner import run_episode
 from decentral.errors import DecentralError
 from decentral.experiments.scenario import EpisodeSpec
 from decentral.registry import build_team
@@ -63,6 +62,8 @@ def _format(exc: BaseException) -> str:
 
 def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
     """Run one episode spec; never raises -- failures come back as a failed row."""
+    from decentral.episode.runner import run_episode  # loads the simulators: not on import
+
     row = spec_row(spec)
     started = time.perf_counter()
     try:

@@ -44,12 +44,13 @@ import tomllib
 
 from decentral.control.observability import OBSERVATION_SETS, ObservationSet
 from decentral.episode.metrics import DEFAULT_SUCCESS_TOL
-from decentral.episode.world import DEFAULT_CONTROL_DT, DEFAULT_DURATION
-from decentral.episode.world import DEFAULT_SIMULATOR as DEFAULT_DYNAMICS
 from decentral.errors import ConfigError, ScenarioError, UnknownNameError
 from decentral.faults.conditions import Condition, get_condition
 from decentral.faults.timed import check_windows
 from decentral.loader import import_from_cwd
+from decentral.task.reach import CONTROL_DT as DEFAULT_CONTROL_DT
+from decentral.task.reach import DEFAULT_SIMULATOR as DEFAULT_DYNAMICS
+from decentral.task.reach import EPISODE_DURATION as DEFAULT_DURATION
 from decentral.task.targets import TARGETS, floor_warning
 
 _FIELDS: dict[str, tuple[type | tuple[type, ...], Any]] = {

@@ -13,7 +13,7 @@ import numpy as np
 from decentral.control.agents import AGENT_NAMES
 from decentral.errors import UnknownNameError
 from decentral.faults.reachable import ReachEffect
-from decentral.simulators.base import InitialState
+from decentral.robot.state import InitialState
 
 CommandFilter = Callable[[Mapping[str, np.ndarray], float], Mapping[str, np.ndarray]]
 

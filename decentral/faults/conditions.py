@@ -57,7 +57,7 @@ from decentral.faults.syntax import FORMS, Family, Term, parse_term, split_terms
 from decentral.faults.timed import BaseDrift, SensorBias, Windowed
 from decentral.fingerprint import canonical, fingerprint
 from decentral.loader import load_attribute
-from decentral.robot import LIMITS, spec
+from decentral.robot import limits, spec
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ class PerturbArmStart(Fault):
 
     def initial_state(self, state: InitialState, rng: np.random.Generator) -> InitialState:
         offset = self.magnitude * rng.uniform(-1.0, 1.0, size=state.arm_q.shape)
-        return InitialState(state.base_pose, LIMITS.clip_arm_position(state.arm_q + offset))
+        return InitialState(state.base_pose, limits.LIMITS.clip_arm_position(state.arm_q + offset))
 
     def reach(self) -> ReachEffect:
         return ReachEffect.unchanged()  # the optimum is taken from the moved start

@@ -173,4 +173,10 @@ class Limits:
         return dataclasses.replace(self, **values)
 
 
-LIMITS = Limits()
+def __getattr__(name: str) -> Any:
+    """``LIMITS``, the robot's :class:`Limits`, built on first use: its arm limits are read
+    from the Panda URDF, which importing this module should not need."""
+    if name == "LIMITS":
+        value = globals()["LIMITS"] = Limits()
+        return value
+    raise AttributeError(f"module 'decentral.robot.limits' has no attribute {name!r}")

@@ -17,23 +17,15 @@ from __future__ import annotations
 import abc
 import functools
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from importlib.metadata import entry_points
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from decentral.errors import ConfigError, UnknownNameError
+from decentral.robot.state import ARM_TORQUE, InitialState  # noqa: F401  (the protocol's data)
 
 GROUP = "decentral.simulators"
-
-
-@dataclass(frozen=True)
-class InitialState:
-    """Where an episode starts: base pose ``(x, y, yaw)`` and arm joints."""
-
-    base_pose: np.ndarray
-    arm_q: np.ndarray
 
 
 class Actuation(NamedTuple):
@@ -46,10 +38,6 @@ class Actuation(NamedTuple):
     #: arm joint position reference [rad] the servos track
     arm_reference: np.ndarray
 
-
-#: the name of the applied arm joint torques [N m] beside the signals: part of the true
-#: state a simulator reports (for the torque metric), never an observable signal
-ARM_TORQUE = "arm_torque"
 
 #: an external force: (body name, world-frame force [N])
 Force = tuple[str, np.ndarray]

@@ -1,4 +1,5 @@
-"""The reach task, once: success tolerance and the shared reward (numpy or torch).
+"""The reach task, once: success tolerance, episode timing and the shared reward (numpy or
+torch).
 
 The reward, with ``d`` the end-effector distance to the target, ``a`` the normalised action
 in ``[-1, 1]`` and ``q_n`` the arm's home pose::
@@ -27,6 +28,9 @@ OPTIMUM_TOL = 0.01
 CONTROL_DT = 0.05
 #: an episode's length [s], as in the paper
 EPISODE_DURATION = 40.0
+#: the simulator an episode runs on unless told otherwise (see :mod:`decentral.simulators`):
+#: the kinematic MuJoCo world
+DEFAULT_SIMULATOR = "kinematic"
 
 
 @dataclass
