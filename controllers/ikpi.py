@@ -22,7 +22,7 @@ optimum (``docs/controllers.md``).
   ``d(p_ee)/dt = (cos yaw, sin yaw) v + omega * (-r_y, r_x)``; the arm sees only its joints,
   the end effector and the target: it moves the height, and takes the plane too when it sees
   that nothing else moves the hand, with the base yaw it estimates from its own observations
-  (:class:`~decentral.controllers.fdi.hand.HandMotionObserver`).
+  (:class:`~decentral.controllers.hand.HandMotionObserver`).
 * :class:`HeightArmIKPI` -- the height-only arm (the pair ``ikpi-decentralized-height``): it
   works on the one direction yaw does not rotate, the height ``z``, while holding the end
   effector's horizontal offset in its own mount frame at home (so the base's lever stays
@@ -426,7 +426,7 @@ class ArmIKPI(HeightArmIKPI):
 
     One mink IK on the 3-D hand position, base frozen at the origin of its mount frame. The
     height always follows the PI law on the target's height. The plane depends on who moves
-    the hand, which a :class:`~decentral.controllers.fdi.HandMotionObserver` tells from the
+    the hand, which a :class:`~decentral.controllers.hand.HandMotionObserver` tells from the
     arm's own observations: while the base moves it (the hand does not move as the arm's own
     joints move it), the arm leaves the plane to the base and holds the hand's offset from
     the base where it was when the base took over (home at the start; gain ``hold_gain``),
@@ -450,7 +450,7 @@ class ArmIKPI(HeightArmIKPI):
         lm_damping: float = 10.0,
         observer=None,
     ) -> None:
-        from decentral.controllers.fdi.hand import HandMotionObserver
+        from decentral.controllers.hand import HandMotionObserver
 
         super().__init__(kp, ki, posture_cost, lever_cost, posture_gain, hold_gain, lm_damping)
         self.reach_ik = _MinkIK(

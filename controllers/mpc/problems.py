@@ -20,7 +20,7 @@ weights ``w`` (:class:`Weights`, applied as square roots), ``b`` an observed-min
   W_u u, W_Δ du)``, terminal ``√(w_p + w_N) (p_xy(x_N) - p*_xy)``. It cannot change the height.
 * **arm reach** -- state ``q``, commands ``q̇``, the base static, in the arm's own frame;
   ``p = (g, a, hold)``, the goal ``g = r(q0) + R(-yaw_est) (p* - p_ee)`` (the observed error
-  turned by the base yaw the arm estimates, :mod:`decentral.controllers.fdi.hand`): stage
+  turned by the base yaw the arm estimates, :mod:`decentral.controllers.hand`): stage
   ``(√w_p (z(q) - g_z), a √w_p (p_xy,local(q) - g_xy), (1 - a) √w_lever (p_xy,local(q) - hold),
   √w_u q̇, √w_Δ du, √w_q (q - q_home))``, terminal the same without the command terms and
   ``w_p + w_N``; ``a = 1`` reaches in 3-D, ``a = 0`` is the height problem below.
