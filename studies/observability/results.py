@@ -16,7 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from decentral.studies.observability.sweep import REACH_CONDITIONS, SweepTask, get_task, write_rows
+from decentral.studies.observability.catalogue import REACH_CONDITIONS, SweepTask, get_task
+
+
+def write_rows(path: Path, rows: list[dict[str, Any]], columns: Sequence[str]) -> None:
+    """``rows`` as a CSV file at ``path``, one column per name in ``columns`` (empty where a
+    row lacks one, other keys left out)."""
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({c: row.get(c, "") for c in columns})
 
 
 def _read_curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
