@@ -11,6 +11,7 @@ folder shadows the installed package), :mod:`decentral._source_tree` maps them t
 """
 
 import importlib
+import importlib.util
 from typing import Any
 
 import decentral._source_tree  # noqa: F401  (first: maps the plug-in folders)
@@ -103,11 +104,14 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:
-    """The public ``name``, imported from its module on first use and kept."""
-    if name not in _SOURCES:
-        raise AttributeError(f"module 'decentral' has no attribute {name!r}")
-    value = globals()[name] = getattr(importlib.import_module(_SOURCES[name]), name)
-    return value
+    """The public ``name``, imported from its module on first use and kept; a subpackage
+    (``decentral.robot``) is imported on first use too."""
+    if name in _SOURCES:
+        value = globals()[name] = getattr(importlib.import_module(_SOURCES[name]), name)
+        return value
+    if not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module 'decentral' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:

@@ -144,7 +144,7 @@ def test_the_scan_sees_every_package():
     assert "decentral.analysis.statistics" not in AT_IMPORT[results]
 
 
-CORE = sorted(m for m in MODULES if not _within(m, PLUGINS) and m != "decentral.scenarios")
+CORE = sorted(m for m in MODULES if not _within(m, PLUGINS))
 
 
 @pytest.mark.parametrize("name", CORE)
