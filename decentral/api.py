@@ -21,6 +21,7 @@ from decentral.control.interface import Team, controller_label
 from decentral.episode.metrics import summarize
 from decentral.episode.runner import EpisodeResult, run_episode
 from decentral.errors import ConfigError
+from decentral.experiments.execution import Execution
 from decentral.experiments.results import has_episodes, load_frame
 from decentral.experiments.scenario import EpisodeSpec, Scenario, check_dynamics, load_scenario
 from decentral.experiments.sweep import Progress, SweepRows, run_sweep
@@ -251,16 +252,14 @@ def sweep(
     ``kept``, ``todo``) give the counts: every finished episode is kept in ``out``, and the
     same call again runs only the others."""
     plan = plan_sweep(scenario, controllers, conditions, duration, repetitions, dynamics)
+    execution = Execution(backend, workers, address, ray_pip)
     rows = run_sweep(
         plan.specs,
         out=out,
-        workers=workers,
         progress=progress,
         config=plan.config,
-        backend=backend,
         retry_failed=retry_failed,
-        address=address,
-        ray_pip=ray_pip,
+        execution=execution,
     )
     if rows.failed:
         first = rows.failed[0]

@@ -217,6 +217,7 @@ def protocol_floor(
 
     from decentral.api import plan_sweep
     from decentral.experiments.backends.local import run_on_pool, spawn_pool, submit_all
+    from decentral.experiments.jobs import EpisodeJob
     from decentral.experiments.results import open_results, write_episode
 
     plan = plan_sweep(scenario or ("quick" if quick else "paper"), controllers, None, None,
@@ -243,13 +244,13 @@ def protocol_floor(
         for family, specs in families.items():
             rows: list[dict] = []
 
-            def finish(row: dict, family: str = family, rows: list = rows) -> None:
+            def finish(_job, row: dict, family: str = family, rows: list = rows) -> None:
                 write_episode(out, row)  # as a sweep does
                 rows.append(row)
                 tick("protocol", family)
 
             started = time.perf_counter()
-            run_on_pool(pool, specs, finish)
+            run_on_pool(pool, [EpisodeJob(s) for s in specs], finish)
             protocol_s = time.perf_counter() - started
             by_key = {row["key"]: row for row in rows}
             chunks = [

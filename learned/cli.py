@@ -61,6 +61,7 @@ def train(
 
     On the same machine, the same seed gives bit-identical weights.
     On another machine, it gives a statistically equivalent policy: the weights may differ."""
+    from decentral.experiments.execution import Execution
     from decentral.experiments.storage import prepare_output_dir
     from decentral.learned.algorithms.seeds import parse_seeds, train_seeds
     from decentral.learned.algorithms.train import train as run_training
@@ -87,10 +88,9 @@ def train(
         options["reward"] = RewardConfig.paper()
     if seeds is not None:
         chosen = parse_seeds(seeds)
-        if workers < 0:
-            raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+        execution = Execution(backend, workers, address, ray_pip)
         out = out or Path("runs/seeds")
-        done = train_seeds(algo, chosen, out, workers, backend, address, ray_pip=ray_pip, **options)
+        done = train_seeds(algo, chosen, out, execution=execution, **options)
         console.print_json(json.dumps(done, default=str))
         console.print(f"wrote {out}/{algo}/seed{{{','.join(map(str, chosen))}}}/")
         return

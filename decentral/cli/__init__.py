@@ -275,44 +275,27 @@ def _sweep_with_progress(
     """Check everything (before any folder or episode), then run with a progress bar;
     ``(plan, rows)``."""
     from decentral.api import plan_sweep
+    from decentral.experiments.execution import Execution
+    from decentral.experiments.progress import Bars
     from decentral.experiments.storage import prepare_output_dir
-    from decentral.experiments.sweep import backend_options, run_sweep
+    from decentral.experiments.sweep import run_sweep
 
     plan = plan_sweep(scenario, controllers, conditions, duration, reps, dynamics)
-    backend_options(backend, address, ray_pip)  # an unknown backend; --address without ray
+    execution = Execution(backend, workers, address, ray_pip)  # one-line errors, before out
     if out is not None:
         prepare_output_dir(out)
 
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TextColumn("{task.fields[last]}"),
-    )
-    with Progress(*columns, console=err) as bar:
-        task = bar.add_task("episodes", total=None, last="")
+    def resuming(counts: dict, console) -> None:
+        if counts["skipped"] or counts["retried"] or counts["superseded"]:
+            _say(console, _resume_message(out, counts, retry_failed))
 
-        def progress(row: dict) -> None:
-            if "total" in row:
-                bar.update(task, total=row["total"], completed=row["skipped"])
-                if row["skipped"] or row["retried"] or row["superseded"]:
-                    _say(bar.console, _resume_message(out, row, retry_failed))
-                return
-            mark = "ok" if row.get("status") == "ok" else "FAILED"
-            bar.update(task, advance=1, last=f"{row['controller']} {row['condition']} {mark}")
+    def last(row: dict) -> str:
+        mark = "ok" if row.get("status") == "ok" else "FAILED"
+        return f"{row['controller']} {row['condition']} {mark}"
 
-        rows = run_sweep(
-            plan.specs,
-            out=out,
-            workers=workers,
-            progress=progress,
-            config=plan.config,
-            backend=backend,
-            retry_failed=retry_failed,
-            address=address,
-            ray_pip=ray_pip,
-        )
+    with Bars(describe=last, on_start=resuming, console=err) as progress:
+        rows = run_sweep(plan.specs, out=out, progress=progress, config=plan.config,
+                         retry_failed=retry_failed, execution=execution)  # fmt: skip
     kept = len(rows) if out is not None else 0  # for Ctrl-C during the report
     _SWEPT.update(kept=kept, todo=len(rows) - kept)
     return plan, rows
@@ -578,11 +561,10 @@ def bench_paper(
     import time
 
     from decentral.analysis.report import write_report
+    from decentral.experiments.execution import Execution
 
     _check_overrides(None, reps)
-    if workers < 0:
-        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
-    workers = workers or os.cpu_count() or 1
+    workers = Execution(backend, workers, address, ray_pip).workers or os.cpu_count() or 1
     started = time.perf_counter()
     plan, rows = _sweep_with_progress(
         "quick" if quick else "paper", _specs(controllers), _names(conditions), out, workers,
@@ -670,8 +652,9 @@ def bench_protocol(
     from decentral.bench import protocol_floor, protocol_summary
 
     _check_overrides(None, reps)
-    if workers < 0:
-        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    from decentral.experiments.execution import Execution
+
+    Execution(workers=workers)  # --workers >= 0, one line if not
     bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                    TimeElapsedColumn(), console=err)  # fmt: skip
     task = bar.add_task("", total=None)
@@ -721,8 +704,9 @@ def bench_regenerate(
     for name in chosen:
         if name not in known:
             raise UnknownNameError("shipped result", name, known)
-    if workers < 0:
-        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    from decentral.experiments.execution import Execution
+
+    Execution(workers=workers)  # --workers >= 0, one line if not
     if sample < 0:
         raise ConfigError(f"--sample must be >= 0 episodes per table, got {sample}")
     if not shipped.DATA_DIR.is_dir():

@@ -1,10 +1,16 @@
-"""Episode jobs: one :class:`~decentral.experiments.scenario.EpisodeSpec` in, one result row out.
+"""Jobs: the unit of long work that every backend runs and every result store keeps.
 
-A row is a plain dict: the spec's identifying fields, then the episode's result (metrics,
-distance trace, reason and ``traceback`` if it failed) and its wall-clock ``timing``.
+A :class:`Job` has a ``key`` (its resume key: a name a result store turns into a file or
+folder) and ``run(scratch, report)``, which never raises and returns a *record*: a plain,
+JSON-able dict with at least ``status`` (``"ok"`` or ``"failed"``) and ``reason``. Episodes
+(:class:`EpisodeJob`, here), training seeds (:mod:`decentral.learned.algorithms.seeds`) and
+observability-study runs (:mod:`decentral.studies.observability.run`) are jobs.
+
+An episode's record is its row: a plain dict: the spec's identifying fields, then the
+episode's result (metrics, distance trace, reason and ``traceback`` if it failed) and its
+wall-clock ``timing``.
 :func:`run_spec` never raises: an episode that cannot start, or whose controller raises,
-comes back as a failed row, so one bad episode never stops a sweep. Any backend runs
-exactly this function.
+comes back as a failed row, so one bad episode never stops a sweep.
 """
 
 from __future__ import annotations
@@ -13,14 +19,63 @@ import contextlib
 import time
 import traceback
 from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from decentral.control.observability import OBSERVATION_SETS, ObservationSet
 from decentral.episode.runner import run_episode
 from decentral.errors import DecentralError
 from decentral.experiments.scenario import EpisodeSpec
 from decentral.registry import build_team
+
+
+class Report(Protocol):
+    """Where a running job puts ``(key, completed, total, info)`` as it goes (a queue: a
+    worker's puts reach the driver's progress view)."""
+
+    def put(self, item: tuple[str, float, float | None, str]) -> None: ...
+
+
+@runtime_checkable
+class Job(Protocol):
+    """One piece of long work: run anywhere, kept by a result store under its ``key``."""
+
+    @property
+    def key(self) -> str:
+        """The job's resume key: unique among the jobs of one store, file-safe (letters,
+        digits, ``-_.+``; ``/`` separates folders)."""
+        ...
+
+    def run(self, scratch: str | None = None, report: Report | None = None) -> dict[str, Any]:
+        """Do the work; never raises.
+
+        Args:
+            scratch: the folder the job writes its files under (its store's root, or a
+                worker's scratch folder whose files a backend brings back); None for a job
+                that writes none.
+            report: where to put progress, or None.
+
+        Returns:
+            The job's record: JSON-able, with ``status`` ("ok" or "failed") and ``reason``.
+        """
+        ...
+
+    def failed(self, reason: str) -> dict[str, Any]:
+        """The record of this job when it produced none (its worker died).
+
+        Args:
+            reason: one line saying why.
+
+        Returns:
+            A record with ``status="failed"`` and ``reason``.
+        """
+        ...
+
+
+def one_line(exc: BaseException) -> str:
+    """``"Type: message"`` on one line: a failed record's reason."""
+    return " ".join(f"{type(exc).__name__}: {exc}".split())
 
 
 def spec_row(spec: EpisodeSpec) -> dict[str, Any]:
@@ -94,4 +149,23 @@ def run_spec(spec: EpisodeSpec) -> dict[str, Any]:
     return row
 
 
-__all__ = ["failed_row", "run_spec", "spec_row"]
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One episode as a :class:`Job`: its record is :func:`run_spec`'s row."""
+
+    spec: EpisodeSpec
+
+    @property
+    def key(self) -> str:
+        return self.spec.key
+
+    def run(self, scratch: str | None = None, report: Report | None = None) -> dict[str, Any]:
+        """:func:`run_spec` (an episode writes no files: its row is written by the store)."""
+        return run_spec(self.spec)
+
+    def failed(self, reason: str) -> dict[str, Any]:
+        """:func:`failed_row`."""
+        return failed_row(self.spec, reason)
+
+
+__all__ = ["EpisodeJob", "Job", "Report", "failed_row", "one_line", "run_spec", "spec_row"]

@@ -13,25 +13,17 @@ is the backend's business (:mod:`decentral.experiments.backends`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from decentral.errors import ConfigError, interrupted
-from decentral.experiments.backends import check_backend, get_backend
-from decentral.experiments.backends.main_guard import check_main_guarded
-from decentral.experiments.interrupts import sigint_held
-from decentral.experiments.results import (
-    finished_keys,
-    load_finished,
-    open_results,
-    supersede,
-    write_episode,
-    write_provenance,
-)
+from decentral.experiments.execution import Execution
+from decentral.experiments.jobs import EpisodeJob
+from decentral.experiments.progress import Progress
+from decentral.experiments.results import open_results, supersede, write_provenance
+from decentral.experiments.runner import refuse_unguarded, run_jobs
 from decentral.experiments.scenario import EpisodeSpec
-
-Progress = Callable[[dict[str, Any]], None]
+from decentral.experiments.store import EpisodeLayout, ResultStore
 
 
 class SweepRows(list):
@@ -57,6 +49,7 @@ def run_sweep(
     retry_failed: bool = False,
     address: str | None = None,
     ray_pip: bool = True,
+    execution: Execution | None = None,
 ) -> SweepRows:
     """Run ``specs`` (skipping finished ones in ``out``) and return all their rows.
 
@@ -65,8 +58,9 @@ def run_sweep(
     which gets decentral, the plug-ins the specs name and, with ``ray_pip``, their pinned
     requirements through Ray's ``runtime_env``
     (:mod:`decentral.experiments.backends.ray`), else on a
-    local Ray of ``workers`` CPUs started for the run. Either way this process writes each
-    row to ``out`` as it arrives.
+    local Ray of ``workers`` CPUs started for the run. ``execution`` gives all four at once
+    (:class:`~decentral.experiments.execution.Execution`; then they are not used). Either
+    way this process writes each row to ``out`` as it arrives.
     ``retry_failed``: run the failed episodes found in ``out`` again (default: keep them).
 
     ``progress`` is called first with ``{"total", "skipped", "finished", "failed",
@@ -77,96 +71,23 @@ def run_sweep(
     Ctrl-C raises a KeyboardInterrupt saying how many episodes are kept and how many are
     left to run (:func:`~decentral.errors.interrupted`), once the workers are stopped; every
     row that came back is written. Local workers spawned from a script's unguarded top level
-    are a :class:`ConfigError`
+    are a :class:`~decentral.errors.ConfigError`
     (:func:`~decentral.experiments.backends.main_guard.check_main_guarded`).
     """
-    run_specs = get_backend(backend)
-    options = backend_options(backend, address, ray_pip)
-    if backend == "local" and workers > 1:
-        check_main_guarded()  # before any folder or episode
-    folder = open_results(out) if out is not None else None
-    rows: dict[str, dict[str, Any]] = {}
-    try:
-        todo = _resume(folder, specs, rows, config, retry_failed, progress)
+    execution = execution or Execution(backend, workers, address, ray_pip)
+    jobs = [EpisodeJob(spec) for spec in specs]
+    refuse_unguarded(execution, len(jobs))  # before any folder or episode
+    store = ResultStore(open_results(out), EpisodeLayout()) if out is not None else None
 
-        def finish(row: dict[str, Any]) -> None:
-            with sigint_held():  # a row counted as kept is on disk
-                rows[row["key"]] = row
-                if folder is not None:
-                    write_episode(folder, row)
-            if progress:
-                progress(row)
+    def prepare() -> dict[str, Any]:
+        if store is None:
+            return {"superseded": 0}
+        superseded = supersede(store.root, specs)
+        write_provenance(store.root, config, specs)
+        return {"superseded": superseded}
 
-        run_specs(todo, finish, workers, **options)
-    except KeyboardInterrupt:
-        kept = _kept(folder, specs, rows, retry_failed)
-        raise interrupted(kept, len(specs) - kept) from None
+    rows = run_jobs(jobs, execution, store, progress, retry_failed, prepare)
     return SweepRows(rows[s.key] for s in specs)
 
 
-def _resume(
-    folder: Path | None,
-    specs: Sequence[EpisodeSpec],
-    rows: dict[str, dict[str, Any]],
-    config: dict[str, Any] | None,
-    retry_failed: bool,
-    progress: Progress | None,
-) -> list[EpisodeSpec]:
-    """Put the rows already in ``folder`` into ``rows``, record the provenance, give
-    ``progress`` the first counts; the specs still to run."""
-    todo: list[EpisodeSpec] = list(specs)
-    retried = superseded = 0
-    if folder is not None:
-        superseded = supersede(folder, specs)
-        on_disk = finished_keys(folder)
-        kept, todo = load_finished(folder, specs, retry_failed=retry_failed)
-        rows.update(kept)
-        retried = sum(1 for s in todo if s.key in on_disk)
-        write_provenance(folder, config, specs)
-    if progress:
-        failed = sum(1 for row in rows.values() if row.get("status") != "ok")
-        progress(
-            {
-                "skipped": len(specs) - len(todo),
-                "total": len(specs),
-                "finished": len(rows) - failed,
-                "failed": failed,
-                "retried": retried,
-                "superseded": superseded,
-            }
-        )
-    return todo
-
-
-def _kept(
-    folder: Path | None,
-    specs: Sequence[EpisodeSpec],
-    rows: dict[str, dict[str, Any]],
-    retry_failed: bool,
-) -> int:
-    """How many of ``specs`` a rerun would keep: those on disk (less the failed ones with
-    ``retry_failed``); none without a folder."""
-    if folder is None:
-        return 0
-    if retry_failed:
-        return sum(1 for row in rows.values() if row.get("status") == "ok")
-    keys = {s.key for s in specs}
-    return len(finished_keys(folder) & keys)
-
-
-def backend_options(backend: str, address: str | None, ray_pip: bool = True) -> dict[str, Any]:
-    """The keyword options ``backend`` takes beyond ``workers``; an unknown backend, or an
-    ``address`` for any backend but ``ray``, is a :class:`ConfigError`."""
-    if check_backend(backend) != "ray":
-        if address is not None:
-            raise ConfigError(
-                f"an address ({address!r}) is for the ray backend; add --backend ray "
-                f"(backend={backend!r} runs on this machine)"
-            )
-        return {}
-    if address is not None and (not isinstance(address, str) or not address.strip()):
-        raise ConfigError(f"address {address!r}: expected ray://HOST:PORT, HOST:PORT or auto")
-    return {"address": address.strip() if address else None, "pip": ray_pip}
-
-
-__all__ = ["Progress", "SweepRows", "backend_options", "run_sweep"]
+__all__ = ["Progress", "SweepRows", "run_sweep"]

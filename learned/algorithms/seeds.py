@@ -1,28 +1,31 @@
-"""Many seeds of one algorithm: parse a seed spec, train every seed (a local process pool
-or Ray) with one progress view, ship finished runs into the checkpoint layout, and time
-each shipped seed to nominal success.
+"""Many seeds of one algorithm: parse a seed spec, train every seed (as jobs of
+:mod:`decentral.experiments.runner`: a local process pool or Ray) with one progress view,
+ship finished runs into the checkpoint layout, and time each shipped seed to nominal
+success.
 
 Training ``seeds`` into ``out`` writes ``out/<algo>/seed<N>/`` (what :func:`train` writes,
-plus ``DONE``: wall time and ``success_at``); a seed whose folder holds a ``DONE`` run of
-the same configuration is kept, so an interrupted command resumes when run again. Shipping
-copies such a folder into ``checkpoints/[<family>/]<algo>/seed<N>.pt|.json|_curve.csv``.
+plus ``DONE``: wall time and ``success_at``; ``FAILED`` with the reason if it failed); a
+seed whose folder holds a ``DONE`` run of the same configuration is kept
+(:class:`SeedLayout`), so an interrupted command resumes when run again. Shipping copies
+such a folder into ``checkpoints/[<family>/]<algo>/seed<N>.pt|.json|_curve.csv``.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import queue as queue_module
 import re
 import shutil
 import statistics
 import time
 from collections.abc import Sequence
-from concurrent.futures import FIRST_COMPLETED, wait
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from decentral.errors import ConfigError, interrupted
+from decentral.errors import ConfigError, DecentralError
+from decentral.experiments.execution import Execution
+from decentral.experiments.jobs import Report, one_line
+from decentral.experiments.store import FolderLayout, Record
 from decentral.learned.algorithms.ppo import ALGOS
 from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir, shipped_seeds
 
@@ -50,51 +53,87 @@ def seed_dir(out: str | Path, algo: str, seed: int) -> Path:
     return Path(out) / algo / f"seed{seed}"
 
 
-def _train_one(seed: int, algo: str, out: str, options: dict[str, Any], report: Any) -> dict:
-    """One seed in a worker process: train, write ``DONE``; progress to ``report.put``."""
-    import torch
-
-    from decentral.learned.algorithms.train import train
-
-    torch.set_num_threads(1)
-    folder = seed_dir(out, algo, seed)
-    started = time.time()
-
-    def on_update(steps: int, row: dict[str, float]) -> None:
-        report.put((seed, steps, float(row.get("final_distance_median", float("nan")))))
-
-    summary = train(algo, folder, seed=seed, progress=False, on_update=on_update, **options)
-    done = {"wall": time.time() - started, "success_at": summary["success_at"]}
-    (folder / "DONE.tmp").write_text(json.dumps(done))
-    (folder / "DONE.tmp").replace(folder / "DONE")  # whole, or not there: the run is kept
-    return {k: summary[k] for k in ("seed", "steps", "train_time_s", "success_at", "checkpoint")}
-
-
 #: :func:`train` arguments that are not :class:`PPOConfig` fields
 _TRAIN_ARGUMENTS = ("total_steps", "train_under_faults", "eval_every", "stop_on_success",
                     "keep_best", "eval_seed")  # fmt: skip
+#: the fields of a seed's record that :func:`train_seeds` returns
+_SUMMARY = ("seed", "steps", "train_time_s", "success_at", "checkpoint")
 
 
-def _kept_run(algo: str, seed: int, out: str, options: dict[str, Any]) -> dict | None:
-    """What :func:`_train_one` returned for ``seed``, if its folder in ``out`` holds a
-    finished run (``DONE``) trained with the configuration ``options`` give; else None."""
+def _config(algo: str, seed: int, options: dict[str, Any]) -> Any:
+    """The :class:`PPOConfig` that ``options`` give for ``seed`` (a ConfigError if bad)."""
     from decentral.learned.algorithms.train import make_config
-    from decentral.learned.policy.checkpoint import config_dict
 
-    folder = seed_dir(out, algo, seed)
-    try:
-        summary = json.loads((folder / f"{algo}.json").read_text())
-    except (OSError, ValueError):
-        return None
     overrides = {k: v for k, v in options.items() if k not in _TRAIN_ARGUMENTS}
-    config = make_config(algo, options.get("total_steps"), seed,
-                         options.get("train_under_faults", False), **overrides)  # fmt: skip
-    same = summary.get("config") == config_dict(config)
-    if not ((folder / "DONE").is_file() and same
-            and summary.get("eval_every") == options.get("eval_every")):  # fmt: skip
-        return None
-    kept = {k: summary[k] for k in ("seed", "steps", "train_time_s", "success_at")}
-    return {**kept, "checkpoint": str(folder / summary["checkpoint"])}
+    return make_config(algo, options.get("total_steps"), seed,
+                       options.get("train_under_faults", False), **overrides)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SeedJob:
+    """One seed of ``algo`` trained with ``options`` (:func:`train`'s keyword arguments),
+    a :class:`~decentral.experiments.jobs.Job` kept under ``<algo>/seed<N>``."""
+
+    algo: str
+    seed: int
+    options: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        return f"{self.algo}/seed{self.seed}"
+
+    def run(self, scratch: str | None = None, report: Report | None = None) -> Record:
+        """Train into ``scratch/<algo>/seed<N>``; the record (``done``: what ``DONE``
+        holds), or a failed one. Progress goes to ``report`` as steps done."""
+        import torch
+
+        from decentral.learned.algorithms.train import train
+
+        torch.set_num_threads(1)
+        total = self.options.get("total_steps")
+
+        def on_update(steps: int, row: dict[str, float]) -> None:
+            distance = float(row.get("final_distance_median", float("nan")))
+            report.put((self.key, steps, total, f"d {distance:.3f} m"))
+
+        try:
+            started = time.time()
+            summary = train(self.algo, seed_dir(scratch or ".", self.algo, self.seed),
+                            seed=self.seed, progress=False,
+                            on_update=on_update if report is not None else None,
+                            **self.options)  # fmt: skip
+        except Exception as exc:  # one seed's failure must not stop the others
+            return self.failed(one_line(exc))
+        done = {"wall": time.time() - started, "success_at": summary["success_at"]}
+        return {"status": "ok", "reason": "", **{k: summary[k] for k in _SUMMARY}, "done": done}
+
+    def failed(self, reason: str) -> Record:
+        return {"status": "failed", "reason": reason, "seed": self.seed}
+
+
+class SeedLayout(FolderLayout):
+    """Training seeds in ``<algo>/seed<N>/``: done by ``DONE``, written last, when the
+    folder's ``<algo>.json`` was trained with the job's configuration."""
+
+    marker = "DONE"
+
+    def ok_record(self, folder: Path, job: SeedJob) -> Record | None:
+        from decentral.learned.policy.checkpoint import config_dict
+
+        try:
+            summary = json.loads((folder / f"{job.algo}.json").read_text())
+            done = json.loads((folder / self.marker).read_text())
+        except (OSError, ValueError):
+            return None
+        same = summary.get("config") == config_dict(_config(job.algo, job.seed, job.options))
+        if not (same and summary.get("eval_every") == job.options.get("eval_every")):
+            return None
+        kept = {k: summary[k] for k in ("seed", "steps", "train_time_s", "success_at")}
+        checkpoint = str(folder / summary["checkpoint"])
+        return {"status": "ok", "reason": "", **kept, "checkpoint": checkpoint, "done": done}
+
+    def marker_text(self, record: Record) -> str:
+        return json.dumps(record["done"])
 
 
 def train_seeds(
@@ -106,119 +145,42 @@ def train_seeds(
     address: str | None = None,
     progress: bool = True,
     ray_pip: bool = True,
+    execution: Execution | None = None,
     **options: Any,
 ) -> list[dict[str, Any]]:
     """Train ``algo`` once per seed, ``workers`` at a time (0: all cores) on a local pool
     of spawned processes, or as Ray tasks (``backend="ray"``, a local Ray or the cluster
     at ``address``, whose nodes get decentral, and with ``ray_pip`` its pinned
     requirements, through Ray's runtime_env; each seed's folder comes back from the node
-    that trained it); one rich progress bar per seed. ``options`` go to :func:`train`
-    (``total_steps``, ``eval_every``, ``reward``, PPOConfig fields). Returns a summary per
-    seed, in seed order. A seed already trained into ``out`` with the same configuration
-    is kept, not trained again; Ctrl-C raises a KeyboardInterrupt with the counts of seeds
+    that trained it); ``execution`` gives those four at once. One rich progress bar per
+    seed. ``options`` go to :func:`train` (``total_steps``, ``eval_every``, ``reward``,
+    PPOConfig fields). Returns a summary per seed, in seed order. A seed already trained
+    into ``out`` with the same configuration is kept, not trained again; a seed that
+    failed is trained again. Ctrl-C raises a KeyboardInterrupt with the counts of seeds
     kept and left to train (:func:`~decentral.errors.interrupted`), once the workers are
-    stopped."""
+    stopped; a seed whose training raised is a DecentralError naming it, once the others
+    are done."""
+    from decentral.experiments.progress import Bars
+    from decentral.experiments.runner import run_jobs
+    from decentral.experiments.store import ResultStore
+
     if algo not in ALGOS:
         raise ConfigError(f"unknown algorithm {algo!r}; accepted: {', '.join(ALGOS)}")
-    from decentral.experiments.sweep import backend_options
-
-    backend_options(backend, address, ray_pip)  # a known backend; an address needs ray
-    out = str(Path(out).resolve())
-    results = {s: run for s in seeds if (run := _kept_run(algo, s, out, options)) is not None}
-    todo = [s for s in seeds if s not in results]
-    workers = min(workers or os.cpu_count() or 1, max(1, len(todo)))
-    with _ProgressView(algo, seeds, options.get("total_steps"), progress) as view:
-        for seed in results:
-            view.finish(seed)
-        try:
-            if todo and backend == "ray":
-                _run_ray(algo, todo, out, options, workers, address, view, ray_pip, results)
-            elif todo:
-                _run_local(algo, todo, out, options, workers, view, results)
-        except KeyboardInterrupt:
-            kept = sum(_kept_run(algo, s, out, options) is not None for s in seeds)
-            raise interrupted(kept, len(seeds) - kept) from None
-    return [results[s] for s in seeds]
-
-
-def _run_local(algo, seeds, out, options, workers, view, results: dict[int, dict]) -> None:
-    from decentral.experiments.backends.local import spawn_manager, spawn_pool, submit_all
-
-    with spawn_manager() as manager, spawn_pool(workers) as pool:
-        report = manager.Queue()
-        pending = submit_all(pool, _train_one, seeds, algo, out, options, report)
-        while pending:
-            finished, _ = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-            view.drain(report)
-            for future in finished:
-                seed = pending.pop(future)
-                results[seed] = future.result()
-                view.finish(seed)
-
-
-def _run_ray(algo, seeds, out, options, workers, address, view, pip, results) -> None:
-    """Each seed as a Ray task (on a cluster: decentral reaches the nodes through the
-    runtime_env, and each seed's folder comes back from the worker's disk)."""
-    from decentral.experiments.backends.ray import bring_back, in_scratch, session
-
-    with session([], workers, address, pip) as ray:
-        from ray.util.queue import Queue
-
-        report = Queue()
-        task = ray.remote(num_cpus=1, max_retries=0)(in_scratch)
-        refs = {task.remote(_train_into, algo, s, options, report): s for s in seeds}
-        while refs:
-            done, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
-            view.drain(report)
-            for ref in done:
-                seed = refs.pop(ref)
-                results[seed] = bring_back(ray.get(ref), out)
-                view.finish(seed)
-
-
-def _train_into(folder: str, algo: str, seed: int, options: dict[str, Any], report: Any) -> dict:
-    return _train_one(seed, algo, folder, options, report)
-
-
-class _ProgressView:
-    """One rich progress bar per seed (nothing when ``enabled`` is False)."""
-
-    def __init__(self, algo: str, seeds: Sequence[int], total: int | None, enabled: bool):
-        self.algo, self.seeds, self.total, self.enabled = algo, seeds, total, enabled
-        self.tasks: dict[int, Any] = {}
-
-    def __enter__(self) -> _ProgressView:
-        if self.enabled:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-            self.bar = Progress(
-                TextColumn("[bold]{task.description}"), BarColumn(),
-                TextColumn("{task.completed:,.0f} steps"), TextColumn("{task.fields[info]}"),
-                TimeElapsedColumn(),
-            )  # fmt: skip
-            self.bar.__enter__()
-            for seed in self.seeds:
-                self.tasks[seed] = self.bar.add_task(
-                    f"{self.algo} seed {seed}", total=self.total, info="queued"
-                )
-        return self
-
-    def drain(self, report: Any) -> None:
-        while True:
-            try:
-                seed, steps, distance = report.get(block=False)
-            except (queue_module.Empty, Exception):  # ray's Queue raises its own Empty
-                return
-            if self.enabled:
-                self.bar.update(self.tasks[seed], completed=steps, info=f"d {distance:.3f} m")
-
-    def finish(self, seed: int) -> None:
-        if self.enabled:
-            self.bar.update(self.tasks[seed], info="done")
-
-    def __exit__(self, *exc: Any) -> None:
-        if self.enabled:
-            self.bar.__exit__(*exc)
+    execution = execution or Execution(backend, workers, address, ray_pip)
+    for seed in seeds[:1]:
+        _config(algo, seed, options)  # a bad option is one line before any seed trains
+    jobs = [SeedJob(algo, s, options) for s in seeds]
+    store = ResultStore(Path(out).resolve(), SeedLayout())
+    labels = {job.key: f"{algo} seed {job.seed}" for job in jobs}
+    with Bars(labels, enabled=progress) as view:
+        records = run_jobs(jobs, execution, store, view, retry_failed=True)
+    failed = [records[j.key] for j in jobs if records[j.key]["status"] != "ok"]
+    if failed:
+        raise DecentralError(
+            f"{len(failed)} of {len(jobs)} seeds failed; seed {failed[0]['seed']}: "
+            f"{failed[0]['reason']}"
+        )
+    return [{k: records[j.key][k] for k in _SUMMARY} for j in jobs]
 
 
 # --- shipping ------------------------------------------------------------------------

@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from decentral.studies.observability.sweep import REACH_CONDITIONS, SweepTask, get_task, write_rows
+from decentral.studies.observability.spec import REACH_CONDITIONS, SweepTask, get_task
+from decentral.studies.observability.tables import write_rows
 
 
 def _read_curve(path: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ from decentral.cli import main
 from decentral.errors import ConfigError
 from decentral.studies.observability import sweep as obs_sweep
 from decentral.studies.observability.results import aggregate
-from decentral.studies.observability.sweep import Job, get_task, parse_settings, run_jobs
+from decentral.studies.observability.sweep import StudyRun, get_task, parse_settings, run_jobs
 
 
 def _cli(monkeypatch, capsys, *args):
@@ -90,18 +90,22 @@ def test_aggregate_gives_iqm_interval_and_final_table(tmp_path):
 
 
 def test_a_failing_job_is_recorded_and_the_rest_finish_and_resume(tmp_path):
-    good = Job("reach", "local", 1, 16_384, 1, 4, str(tmp_path))
-    bad = Job("reach", "no-such-set", 1, 16_384, 1, 4, str(tmp_path))
-    results = run_jobs([bad, good], workers=1, progress=False)
-    assert "unknown observation set" in results["no-such-set/seed1"]["failed"]
-    assert (bad.folder / "FAILED").is_file() and not bad.done
-    assert good.done
-    summary = json.loads((good.folder / "summary.json").read_text())
+    good = StudyRun("reach", "local", 1, 16_384, 1, 4)
+    bad = StudyRun("reach", "no-such-set", 1, 16_384, 1, 4)
+    good_folder, bad_folder = good.folder(tmp_path / "reach"), bad.folder(tmp_path / "reach")
+    results = run_jobs([bad, good], tmp_path, progress=False)
+    assert results["no-such-set/seed1"]["status"] == "failed"
+    assert "unknown observation set" in results["no-such-set/seed1"]["reason"]
+    assert (bad_folder / "FAILED").is_file() and not (bad_folder / "summary.json").exists()
+    assert results["local/seed1"]["status"] == "ok"
+    summary = json.loads((good_folder / "summary.json").read_text())
+    assert summary == json.loads(json.dumps(results["local/seed1"]["summary"], default=str))
     assert set(summary["gap_to_optimum"]) == set(obs_sweep.REACH_CONDITIONS)
     assert len(summary["gap_to_optimum"]["nominal"]) == 4  # p1-p3 + one random target
-    before = (good.folder / "summary.json").stat().st_mtime_ns
-    again = run_jobs([good], workers=1, progress=False)  # done: nothing runs
-    assert again == {} and (good.folder / "summary.json").stat().st_mtime_ns == before
+    before = (good_folder / "summary.json").stat().st_mtime_ns
+    again = run_jobs([good], tmp_path, progress=False)  # done: nothing runs
+    assert again["local/seed1"] == {"status": "ok", "reason": "", "summary": summary}
+    assert (good_folder / "summary.json").stat().st_mtime_ns == before
 
 
 def test_training_commits_counts_runs_by_their_recorded_commit():

@@ -1,10 +1,13 @@
-"""Where a sweep's episodes run: a backend runs
-:func:`decentral.experiments.jobs.run_spec` for specs.
+"""Where jobs run: a backend runs :class:`~decentral.experiments.jobs.Job` objects.
 
-A backend is a function ``run_specs(specs, finish, workers)`` that runs every spec and calls
-``finish(row)`` in the calling process as each row arrives (that is where results are
-written, so any backend resumes alike). It never raises for an episode: a failed episode,
-or a worker that died, comes back as a failed row. Backends by name:
+A backend is a module with a function ``run_jobs(jobs, finish, workers, root, update,
+**options)`` that runs every job (``job.run(scratch, report)``) and calls ``finish(job,
+record)`` in the calling process as each record arrives (that is where records are written,
+so any backend resumes alike). ``root`` is the folder the jobs' files belong under (a
+backend whose workers write elsewhere brings the files back there); ``update``, when given,
+is called here with what the jobs put in their ``report`` queue. It never raises for a job:
+a failed job, or a worker that died, comes back as a failed record (``job.failed(reason)``).
+Backends by name, each one module:
 
 * ``local`` -- in this process (``workers <= 1``) or a spawned process pool
   (:mod:`decentral.experiments.backends.local`);
@@ -15,15 +18,32 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from decentral.errors import ConfigError
-from decentral.experiments.scenario import EpisodeSpec
 
-Finish = Callable[[dict[str, Any]], None]
-Backend = Callable[[Sequence[EpisodeSpec], Finish, int], None]
+if TYPE_CHECKING:  # the jobs' module imports the episode runner: not needed to pick a backend
+    from decentral.experiments.jobs import Job
 
-#: backend name -> the module whose ``run_specs`` it is (imported only when chosen)
+Finish = Callable[["Job", dict[str, Any]], None]
+Update = Callable[[tuple[str, float, "float | None", str]], None]
+
+
+class Backend(Protocol):
+    """A backend's ``run_jobs`` (see the module docstring)."""
+
+    def __call__(
+        self,
+        jobs: Sequence[Job],
+        finish: Finish,
+        workers: int,
+        root: str | None = None,
+        update: Update | None = None,
+        **options: Any,
+    ) -> None: ...
+
+
+#: backend name -> the module whose ``run_jobs`` it is (imported only when chosen)
 BACKENDS: dict[str, str] = {
     "local": "decentral.experiments.backends.local",
     "ray": "decentral.experiments.backends.ray",
@@ -38,8 +58,8 @@ def check_backend(name: str) -> str:
 
 
 def get_backend(name: str) -> Backend:
-    """The ``run_specs`` function of the backend called ``name``."""
-    return importlib.import_module(BACKENDS[check_backend(name)]).run_specs
+    """The ``run_jobs`` function of the backend called ``name``."""
+    return importlib.import_module(BACKENDS[check_backend(name)]).run_jobs
 
 
-__all__ = ["BACKENDS", "Backend", "Finish", "check_backend", "get_backend"]
+__all__ = ["BACKENDS", "Backend", "Finish", "Update", "check_backend", "get_backend"]

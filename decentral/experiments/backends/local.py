@@ -1,7 +1,7 @@
-"""The local backend: episodes in this process, or in a pool of spawned worker processes.
+"""The local backend: jobs in this process, or in a pool of spawned worker processes.
 
 Workers are spawned, not forked (fork is unsafe with torch's and MuJoCo's threads), and
-ignore Ctrl-C: the parent handles it, keeps every row already back, cancels the jobs not
+ignore Ctrl-C: the parent handles it, keeps every record already back, cancels the jobs not
 started and ends the workers at once (:func:`spawn_pool`, :mod:`decentral.experiments.interrupts`).
 """
 
@@ -20,8 +20,10 @@ from typing import Any
 
 from decentral.experiments.backends.main_guard import check_main_guarded
 from decentral.experiments.interrupts import sigint_held, sigint_ignored, worker_ignores_sigint
-from decentral.experiments.jobs import failed_row, run_spec
-from decentral.experiments.scenario import EpisodeSpec
+from decentral.experiments.jobs import Job, Report
+
+Finish = Callable[[Job, dict[str, Any]], None]
+Update = Callable[[tuple[str, float, "float | None", str]], None]
 
 #: seconds a terminated worker gets to exit before it is killed
 STOP_GRACE = 1.0
@@ -115,42 +117,87 @@ def _descendants(pids: set[int]) -> list[int]:
     return found
 
 
+def run_job(job: Job, root: str | None, report: Report | None) -> dict[str, Any]:
+    """``job.run(root, report)``: what a worker runs (a module-level function pickles)."""
+    return job.run(root, report)
+
+
+def drain(report: Any, update: Update | None) -> None:
+    """Hand every item waiting in ``report`` to ``update`` (a queue of multiprocessing, of
+    Ray, or of this process)."""
+    if report is None or update is None:
+        return
+    while True:
+        try:
+            item = report.get(block=False)
+        except Exception:  # queue.Empty, or Ray's own Empty
+            return
+        update(item)
+
+
 def run_on_pool(
-    pool: ProcessPoolExecutor, specs: Sequence[EpisodeSpec], finish: Callable[[dict], None]
+    pool: ProcessPoolExecutor,
+    jobs: Sequence[Job],
+    finish: Finish,
+    root: str | None = None,
+    report: Any = None,
+    update: Update | None = None,
 ) -> None:
-    """Run every spec on ``pool``; call ``finish(row)`` here as rows arrive. A worker that
-    died (killed, out of memory) gives a failed row for its spec. On Ctrl-C the rows
-    already back are finished before the interrupt goes on."""
-    pending = submit_all(pool, run_spec, specs)
+    """Run every job on ``pool``; call ``finish(job, record)`` here as records arrive, and
+    ``update`` with what the jobs put in ``report``. A worker that died (killed, out of
+    memory) gives ``job.failed(reason)``. On Ctrl-C the records already back are finished
+    before the interrupt goes on."""
+    pending = submit_all(pool, run_job, jobs, root, report)
     try:
         while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            with sigint_held():  # a row taken from pending is finished
+            done, _ = wait(pending, timeout=0.5 if update else None, return_when=FIRST_COMPLETED)
+            drain(report, update)
+            with sigint_held():  # a record taken from pending is finished
                 for future in done:
-                    finish(_row(future, pending.pop(future)))
+                    job = pending.pop(future)
+                    finish(job, _record(future, job))
     except KeyboardInterrupt:
         with sigint_ignored():
-            for future in pending:
+            for future, job in pending.items():
                 if future.done() and not future.cancelled() and future.exception() is None:
-                    finish(future.result())
+                    finish(job, future.result())
         raise
 
 
-def _row(future: Future, spec: EpisodeSpec) -> dict[str, Any]:
+def _record(future: Future, job: Job) -> dict[str, Any]:
     try:
         return future.result()
     except Exception as exc:  # a worker died (e.g. killed)
-        return failed_row(spec, f"worker crashed: {type(exc).__name__}: {exc}")
+        return job.failed(f"worker crashed: {type(exc).__name__}: {exc}")
 
 
-def run_specs(
-    specs: Sequence[EpisodeSpec], finish: Callable[[dict[str, Any]], None], workers: int = 1
+class _Direct:
+    """A report that hands each item on at once (jobs run in this process)."""
+
+    def __init__(self, update: Update) -> None:
+        self.update = update
+
+    def put(self, item: tuple[str, float, float | None, str]) -> None:
+        self.update(item)
+
+
+def run_jobs(
+    jobs: Sequence[Job],
+    finish: Finish,
+    workers: int = 1,
+    root: str | None = None,
+    update: Update | None = None,
 ) -> None:
-    """Run every spec, serially with ``workers <= 1`` (or a single spec), else in a pool of
-    ``workers`` spawned processes; call ``finish(row)`` here as rows arrive."""
-    if workers <= 1 or len(specs) <= 1:
-        for spec in specs:
-            finish(run_spec(spec))
+    """Run every job, serially with ``workers <= 1`` (or a single job), else in a pool of
+    ``workers`` spawned processes; call ``finish(job, record)`` here as records arrive and
+    ``update`` with the jobs' progress reports."""
+    if workers <= 1 or len(jobs) <= 1:
+        report = _Direct(update) if update is not None else None
+        for job in jobs:
+            finish(job, job.run(root, report))
         return
-    with spawn_pool(workers) as pool:
-        run_on_pool(pool, specs, finish)
+    with contextlib.ExitStack() as stack:
+        manager = stack.enter_context(spawn_manager()) if update is not None else None
+        pool = stack.enter_context(spawn_pool(workers))
+        report = manager.Queue() if manager is not None else None
+        run_on_pool(pool, jobs, finish, root, report, update)

@@ -1,9 +1,10 @@
-"""Run sweep episodes as Ray tasks, locally or on a cluster (``pip install 'decentral[ray]'``).
+"""Run jobs as Ray tasks, locally or on a cluster (``pip install 'decentral[ray]'``).
 
-:func:`run_specs` runs :func:`decentral.experiments.jobs.run_spec`
-for each spec as one task and hands
-each row to ``finish`` in the driver as soon as it arrives, so results are written (and a
-sweep is resumable) exactly as with the local process pool.
+:func:`run_jobs` runs each :class:`~decentral.experiments.jobs.Job` as one task and hands
+each record to ``finish`` in the driver as soon as it arrives, so records are written (and
+a run is resumable) exactly as with the local process pool. A job that writes files runs
+in a scratch folder on its worker (:func:`in_scratch`); they come back under the driver's
+folder (:func:`bring_back`) before its record is finished.
 
 Without an address a local Ray is started for the run (the workers share this machine's
 Python). With one (``address``, or ``RAY_ADDRESS`` set), the tasks go to that cluster and
@@ -13,14 +14,15 @@ node needs only Python and Ray:
 * ``py_modules``: decentral itself, as this process imports it (its folder with the
   ``controllers``, ``learned`` and ``scenarios`` subpackages in place, whether it is
   installed or runs from a checkout); every module outside decentral that the episodes
-  name -- the ``module`` of a ``module:Class`` controller, the module of a registered
-  controller or simulator that another distribution provides, the module of a fault class
-  of a condition -- as its top-level package folder or its ``.py`` file; and the entry
-  points (a minimal ``*.dist-info``) of decentral and of each such distribution, so that
-  registered names resolve on the workers too;
-* ``pip`` (``pip=True``, the default): the requirements of decentral and of those
-  distributions, pinned to the versions installed here, so the workers compute with the
-  same libraries (a node that has them already installs nothing).
+  (the jobs' ``spec``) name -- the ``module`` of a ``module:Class`` controller, the
+  module of a registered controller or simulator that another distribution provides, the
+  module of a fault class of a condition -- as its top-level package folder or its
+  ``.py`` file; and the entry points (a minimal ``*.dist-info``) of decentral and of each
+  such distribution, so that registered names resolve on the workers too;
+* ``pip`` (``pip=True``, the default): the requirements of decentral (with the extras
+  the jobs name in their ``extras``) and of those distributions, pinned to the versions
+  installed here, so the workers compute with the same libraries (a node that has them
+  already installs nothing).
 
 Scenario files need nothing: they are parsed into the specs, which travel with the tasks.
 """
@@ -44,7 +46,8 @@ from pathlib import Path
 from typing import Any
 
 from decentral.errors import ConfigError
-from decentral.experiments.jobs import failed_row, run_spec
+from decentral.experiments.backends.local import Finish, Update, drain, run_job
+from decentral.experiments.jobs import Job
 from decentral.experiments.scenario import EpisodeSpec
 
 #: files never shipped from a package folder
@@ -260,28 +263,39 @@ def _first_line(exc: BaseException) -> str:
     return text[:500]
 
 
-def run_specs(
-    specs: Sequence[EpisodeSpec],
-    finish: Callable[[dict[str, Any]], None],
+def run_jobs(
+    jobs: Sequence[Job],
+    finish: Finish,
     workers: int | None = None,
+    root: str | None = None,
+    update: Update | None = None,
     address: str | None = None,
     pip: bool = True,
 ) -> None:
-    """Run every spec as a Ray task; call ``finish(row)`` in the driver as rows arrive.
+    """Run every job as a Ray task; call ``finish(job, record)`` in the driver as records
+    arrive (a job's files first brought back under ``root``), ``update`` with the jobs'
+    progress reports.
 
     With ``address`` (``"ray://head:10001"`` through Ray Client, ``"head:6379"`` or
     ``"auto"`` from a cluster node), or ``RAY_ADDRESS`` set, the tasks go to that cluster
     and ``workers`` is not used (the cluster's CPUs are); the workers get decentral, the
-    plug-ins the specs name and (``pip``) their pinned requirements through Ray's
+    plug-ins the jobs' episodes name and (``pip``) their pinned requirements through Ray's
     ``runtime_env`` (see the module docstring). Otherwise a local Ray with ``workers``
     CPUs (default: all) is started for the run. Either way Ray is shut down afterwards if
     this call started it; a Ray already initialised by the caller is used as it is (give
-    it :func:`runtime_env` yourself). A task whose worker died comes back as a failed row.
+    it :func:`runtime_env` yourself). A task whose worker died comes back as a failed
+    record.
     """
-    if not specs:
+    if not jobs:
         return
-    with session(specs, workers, address, pip) as ray:
-        _drain(ray, specs, finish)
+    extras = tuple(dict.fromkeys(e for job in jobs for e in getattr(job, "extras", ())))
+    with session(_specs(jobs), workers, address, pip, extras) as ray:
+        _drain(ray, jobs, finish, root, update)
+
+
+def _specs(jobs: Sequence[Job]) -> list[EpisodeSpec]:
+    """The episode specs of ``jobs`` (their ``spec``): what names the plug-ins to ship."""
+    return [spec for job in jobs if isinstance(spec := getattr(job, "spec", None), EpisodeSpec)]
 
 
 @contextlib.contextmanager
@@ -292,7 +306,7 @@ def session(
     pip: bool = True,
     extras: Sequence[str] = (),
 ) -> Iterator[Any]:
-    """The ``ray`` module, connected as :func:`run_specs` describes (a cluster at
+    """The ``ray`` module, connected as :func:`run_jobs` describes (a cluster at
     ``address`` or ``RAY_ADDRESS`` with the runtime_env ``specs`` and decentral's
     ``extras`` need, else a local Ray of ``workers`` CPUs) and shut down on exit if this
     call started it; a Ray the caller initialised is used as it is."""
@@ -320,28 +334,47 @@ def session(
         yield ray
 
 
-def _drain(ray: Any, specs: Sequence[EpisodeSpec], finish: Callable[[dict], None]) -> None:
-    task = ray.remote(num_cpus=1, max_retries=0)(run_spec)
-    pending = {task.remote(spec): spec for spec in specs}
+def _drain(
+    ray: Any, jobs: Sequence[Job], finish: Finish, root: str | None, update: Update | None
+) -> None:
+    report = None
+    if update is not None:
+        from ray.util.queue import Queue
+
+        report = Queue()
+    if root is None:  # the jobs write no files
+        task = ray.remote(num_cpus=1, max_retries=0)(run_job)
+        pending = {task.remote(job, None, report): job for job in jobs}
+    else:
+        task = ray.remote(num_cpus=1, max_retries=0)(in_scratch)
+        pending = {task.remote(_run_in, job, report): job for job in jobs}
     setup_error = ray.exceptions.RuntimeEnvSetupError
     while pending:
-        done, _ = ray.wait(list(pending), num_returns=1)
+        done, _ = ray.wait(list(pending), num_returns=1, timeout=0.5 if update else None)
+        drain(report, update)
         for ref in done:
-            spec = pending.pop(ref)
+            job = pending.pop(ref)
             try:
-                row = ray.get(ref)
+                answer = ray.get(ref)
             except setup_error as exc:  # every task would fail alike: stop, one line
                 for other in pending:
                     ray.cancel(other)
                 raise ConfigError(
-                    "Ray could not set up the workers' environment (finished episodes are "
+                    "Ray could not set up the workers' environment (finished jobs are "
                     f"kept): {_first_line(exc)}"
                 ) from None
             except ray.exceptions.RayError as exc:  # its worker died (killed, out of memory)
-                row = failed_row(spec, f"ray worker crashed: {_first_line(exc)}")
-            # anything else (the connection to the cluster lost) ends the run: the episodes
-            # written so far are kept, and running the sweep again resumes it
-            finish(row)
+                record = job.failed(f"ray worker crashed: {_first_line(exc)}")
+            else:
+                record = answer if root is None else bring_back(answer, root)
+            # anything else (the connection to the cluster lost) ends the run: the records
+            # written so far are kept, and running it again resumes it
+            finish(job, record)
+
+
+def _run_in(scratch: str, job: Job, report: Any) -> dict[str, Any]:
+    """``job.run(scratch, report)``, for :func:`in_scratch`."""
+    return job.run(scratch, report)
 
 
 def in_scratch(fn: Callable[..., Any], *args: Any) -> tuple[Any, str, dict[str, bytes]]:
@@ -360,18 +393,14 @@ def in_scratch(fn: Callable[..., Any], *args: Any) -> tuple[Any, str, dict[str, 
     return result, scratch, files
 
 
-#: written last, so that a folder that has them is complete (they mark a job done)
-_MARKERS = ("summary.json", "DONE")
-
-
 def bring_back(answer: tuple[Any, str, dict[str, bytes]], out: str | Path) -> Any:
-    """Write the files of an :func:`in_scratch` answer under ``out`` (done markers last)
-    and return its result, the scratch folder's path replaced by ``out`` in the result's
-    strings and in the text files (a summary naming its checkpoint names it under ``out``)."""
+    """Write the files of an :func:`in_scratch` answer under ``out`` and return its
+    result, the scratch folder's path replaced by ``out`` in the result's strings and in
+    the text files (a summary naming its checkpoint names it under ``out``)."""
     result, scratch, files = answer
     out = Path(out)
     old, new = scratch.encode(), str(out).encode()
-    for relative in sorted(files, key=lambda r: Path(r).name in _MARKERS):
+    for relative in sorted(files):
         data = files[relative]
         if old in data:
             with contextlib.suppress(UnicodeDecodeError):
@@ -393,4 +422,4 @@ def _rebased(value: Any, old: str, new: str) -> Any:
     return value
 
 
-__all__ = ["bring_back", "build_runtime_env", "in_scratch", "run_specs", "runtime_env", "session"]
+__all__ = ["bring_back", "build_runtime_env", "in_scratch", "run_jobs", "runtime_env", "session"]

@@ -1,4 +1,4 @@
-"""The Ray backend gives the rows run_spec gives, delivered to ``finish`` in the driver."""
+"""The Ray backend gives the records the jobs give, delivered to ``finish`` in the driver."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pytest
 
 from decentral.errors import ConfigError
 from decentral.experiments.backends.ray import _pins, bring_back, in_scratch
-from decentral.experiments.backends.ray import run_specs as run_specs_ray
-from decentral.experiments.jobs import run_spec
+from decentral.experiments.backends.ray import run_jobs as run_jobs_ray
+from decentral.experiments.jobs import EpisodeJob, run_spec
 from decentral.experiments.scenario import parse_scenario
 
 SCENARIO = """
@@ -27,7 +27,7 @@ def test_ray_rows_match_run_spec():
     pytest.importorskip("ray", reason="ray is not installed (pip install 'decentral[ray]')")
     specs = parse_scenario(SCENARIO).episodes()
     rows: list[dict] = []
-    run_specs_ray(specs, rows.append, workers=2)
+    run_jobs_ray([EpisodeJob(s) for s in specs], lambda job, row: rows.append(row), workers=2)
     assert sorted(r["key"] for r in rows) == sorted(s.key for s in specs)
     for row in rows:
         direct = run_spec(next(s for s in specs if s.key == row["key"]))
@@ -43,12 +43,12 @@ def test_missing_ray_is_a_config_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     specs = parse_scenario(SCENARIO).episodes()
     with pytest.raises(ConfigError, match=r"ray is not installed; pip install 'decentral\[ray\]'"):
-        run_specs_ray(specs, lambda row: None)
+        run_jobs_ray([EpisodeJob(s) for s in specs], lambda job, row: None)
 
 
 def test_no_specs_needs_no_ray(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)
-    run_specs_ray([], lambda row: None)
+    run_jobs_ray([], lambda job, row: None)
 
 
 def _write_a_run(folder: str, name: str) -> dict:
