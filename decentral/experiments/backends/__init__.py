@@ -7,7 +7,7 @@ so any backend resumes alike). ``root`` is the folder the jobs' files belong und
 backend whose workers write elsewhere brings the files back there); ``update``, when given,
 is called here with what the jobs put in their ``report`` queue. It never raises for a job:
 a failed job, or a worker that died, comes back as a failed record (``job.failed(reason)``).
-Backends by name, each one module:
+Backends by name, each one module of this package (its name is the backend's):
 
 * ``local`` -- in this process (``workers <= 1``) or a spawned process pool
   (:mod:`decentral.experiments.backends.local`);
@@ -17,6 +17,7 @@ Backends by name, each one module:
 from __future__ import annotations
 
 import importlib
+import pkgutil
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -43,11 +44,22 @@ class Backend(Protocol):
     ) -> None: ...
 
 
+#: modules of this package that are not backends
+_HELPERS = ("main_guard",)
+
+
+def _backends() -> dict[str, str]:
+    """Backend name -> its module: every module of this package but the helpers, so a new
+    backend is one new file here (a module with ``run_jobs``)."""
+    names = sorted(
+        m.name for m in pkgutil.iter_modules(__path__)
+        if not m.name.startswith("_") and m.name not in _HELPERS
+    )  # fmt: skip
+    return {name: f"{__name__}.{name}" for name in names}
+
+
 #: backend name -> the module whose ``run_jobs`` it is (imported only when chosen)
-BACKENDS: dict[str, str] = {
-    "local": "decentral.experiments.backends.local",
-    "ray": "decentral.experiments.backends.ray",
-}
+BACKENDS: dict[str, str] = _backends()
 
 
 def check_backend(name: str) -> str:

@@ -18,12 +18,10 @@ from multiprocessing import resource_tracker
 from pathlib import Path
 from typing import Any
 
+from decentral.experiments.backends import Finish, Update
 from decentral.experiments.backends.main_guard import check_main_guarded
 from decentral.experiments.interrupts import sigint_held, sigint_ignored, worker_ignores_sigint
 from decentral.experiments.jobs import Job, Report
-
-Finish = Callable[[Job, dict[str, Any]], None]
-Update = Callable[[tuple[str, float, "float | None", str]], None]
 
 #: seconds a terminated worker gets to exit before it is killed
 STOP_GRACE = 1.0

@@ -46,7 +46,8 @@ from pathlib import Path
 from typing import Any
 
 from decentral.errors import ConfigError
-from decentral.experiments.backends.local import Finish, Update, drain, run_job
+from decentral.experiments.backends import Finish, Update
+from decentral.experiments.backends.local import drain, run_job
 from decentral.experiments.jobs import Job
 from decentral.experiments.scenario import EpisodeSpec
 
