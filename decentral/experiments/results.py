@@ -9,7 +9,8 @@
     out/superseded/episodes|timing/<key>.json   episodes run again under a changed condition
 
 Every file is written atomically, so a finished episode is complete or absent; a sweep
-resumes by skipping the keys already in ``episodes/``. A key holds the fingerprint of the
+resumes by skipping the keys already in ``episodes/`` (the rule of
+:class:`~decentral.experiments.store.ResultStore`). A key holds the fingerprint of the
 episode's condition: when a condition is redefined, its episodes get new keys, and the
 files of the old definition move to ``superseded/`` (:func:`supersede`), so the folder
 counts each episode once.
@@ -57,20 +58,6 @@ def finished_keys(out: str | Path) -> set[str]:
     """Keys of the episodes already in ``out``."""
     folder = Path(out) / EPISODES
     return {p.stem for p in folder.glob("*.json")} if folder.is_dir() else set()
-
-
-def load_finished(
-    out: str | Path, specs: Sequence[EpisodeSpec], retry_failed: bool = False
-) -> tuple[dict[str, dict[str, Any]], list[EpisodeSpec]]:
-    """``(rows of the specs already finished in out by key, the specs still to run)``.
-
-    With ``retry_failed`` the failed episodes on disk are run again (they count as not
-    finished); otherwise they are kept as they are."""
-    done = finished_keys(out)
-    rows = {s.key: read_json(episode_path(out, s)) for s in specs if s.key in done}
-    if retry_failed:
-        rows = {key: row for key, row in rows.items() if row.get("status") == "ok"}
-    return rows, [s for s in specs if s.key not in rows]
 
 
 def _slot(identity: dict[str, Any]) -> str:
@@ -206,7 +193,6 @@ __all__ = [
     "export_table",
     "finished_keys",
     "has_episodes",
-    "load_finished",
     "load_frame",
     "load_provenance",
     "load_rows",

@@ -7,8 +7,9 @@ episodes move to ``out/superseded/``); an interrupted sweep (Ctrl-C:
 :func:`~decentral.errors.interrupted`; or a killed process) loses only the episodes still
 running; ``retry_failed`` runs the failed ones again. One failing episode is recorded with its
 reason and traceback and never stops the others
-(:mod:`decentral.experiments.jobs`). Where episodes run
-is the backend's business (:mod:`decentral.experiments.backends`).
+(:mod:`decentral.experiments.jobs`). The episodes run as jobs of
+:mod:`decentral.experiments.runner`; where they run is the backend's business
+(:mod:`decentral.experiments.backends`).
 """
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ def run_sweep(
 ) -> SweepRows:
     """Run ``specs`` (skipping finished ones in ``out``) and return all their rows.
 
-    ``backend="local"`` uses a process pool of ``workers``; ``"ray"`` runs the same specs as
+    ``backend="local"`` uses a process pool of ``workers`` (0: all cores; one worker runs
+    in this process); ``"ray"`` runs the same specs as
     Ray tasks: on the cluster at ``address`` (``"ray://head:10001"``; or ``RAY_ADDRESS``),
     which gets decentral, the plug-ins the specs name and, with ``ray_pip``, their pinned
     requirements through Ray's ``runtime_env``
