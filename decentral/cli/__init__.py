@@ -650,10 +650,9 @@ def bench_protocol(
     on the same worker processes, measured right after each controller family.
     Prints JSON, then a one-line summary; takes minutes (--quick --reps 1: about one)."""
     from decentral.bench import protocol_floor, protocol_summary
-
-    _check_overrides(None, reps)
     from decentral.experiments.execution import Execution
 
+    _check_overrides(None, reps)
     Execution(workers=workers)  # --workers >= 0, one line if not
     bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                    TimeElapsedColumn(), console=err)  # fmt: skip
@@ -697,6 +696,7 @@ def bench_regenerate(
     command that makes them again."""
     from decentral.errors import UnknownNameError
     from decentral.experiments import shipped
+    from decentral.experiments.execution import Execution
 
     plugins = shipped.plugin_results()
     known = [*shipped.TABLES, *plugins]
@@ -704,8 +704,6 @@ def bench_regenerate(
     for name in chosen:
         if name not in known:
             raise UnknownNameError("shipped result", name, known)
-    from decentral.experiments.execution import Execution
-
     Execution(workers=workers)  # --workers >= 0, one line if not
     if sample < 0:
         raise ConfigError(f"--sample must be >= 0 episodes per table, got {sample}")
