@@ -73,7 +73,7 @@ def run_jobs(
             records[job.key] = record
             if store is not None:
                 store.save(job, record)
-        if progress:
+        if progress is not None:
             progress(record if record.get("key") == job.key else {**record, "key": job.key})
 
     def update(item: tuple[str, float, float | None, str]) -> None:
@@ -84,7 +84,7 @@ def run_jobs(
         counts = prepare() if prepare is not None else {}
         resume = store.split(jobs, retry_failed) if store is not None else Resume({}, list(jobs))
         records.update(resume.kept)
-        if progress:
+        if progress is not None:
             failed = sum(1 for record in records.values() if not is_ok(record))
             progress({"skipped": len(resume.kept), "total": len(jobs),
                       "finished": len(records) - failed, "failed": failed,
