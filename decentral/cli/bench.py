@@ -57,11 +57,10 @@ def bench_paper(
     import time
 
     from decentral.analysis.report import write_report
+    from decentral.experiments.execution import Execution
 
     _check_overrides(None, reps)
-    if workers < 0:
-        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
-    workers = workers or os.cpu_count() or 1
+    workers = Execution(backend, workers, address, ray_pip).workers or os.cpu_count() or 1
     started = time.perf_counter()
     plan, rows = _sweep_with_progress(
         "quick" if quick else "paper", _specs(controllers), _names(conditions), out, workers,
@@ -148,10 +147,10 @@ def bench_protocol(
     on the same worker processes, measured right after each controller family.
     Prints JSON, then a one-line summary; takes minutes (--quick --reps 1: about one)."""
     from decentral.benchmarks.protocol import protocol_floor, protocol_summary
+    from decentral.experiments.execution import Execution
 
     _check_overrides(None, reps)
-    if workers < 0:
-        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    Execution(workers=workers)  # --workers >= 0, one line if not
     bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                    TimeElapsedColumn(), console=err)  # fmt: skip
     task = bar.add_task("", total=None)
@@ -194,6 +193,7 @@ def bench_regenerate(
     command that makes them again."""
     from decentral.errors import UnknownNameError
     from decentral.experiments import shipped
+    from decentral.experiments.execution import Execution
 
     plugins = shipped.plugin_results()
     known = [*shipped.TABLES, *plugins]
@@ -201,8 +201,7 @@ def bench_regenerate(
     for name in chosen:
         if name not in known:
             raise UnknownNameError("shipped result", name, known)
-    if workers < 0:
-        raise ConfigError(f"--workers must be >= 1 (0 = all cores), got {workers}")
+    Execution(workers=workers)  # --workers >= 0, one line if not
     if sample < 0:
         raise ConfigError(f"--sample must be >= 0 episodes per table, got {sample}")
     if not shipped.DATA_DIR.is_dir():

@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from decentral.cli.options import (
     _ADDRESS_HELP,
@@ -39,44 +38,27 @@ def _sweep_with_progress(
     """Check everything (before any folder or episode), then run with a progress bar;
     ``(plan, rows)``."""
     from decentral.api import plan_sweep
+    from decentral.experiments.execution import Execution
+    from decentral.experiments.progress import Bars
     from decentral.experiments.storage import prepare_output_dir
-    from decentral.experiments.sweep import backend_options, run_sweep
+    from decentral.experiments.sweep import run_sweep
 
     plan = plan_sweep(scenario, controllers, conditions, duration, reps, dynamics)
-    backend_options(backend, address, ray_pip)  # an unknown backend; --address without ray
+    execution = Execution(backend, workers, address, ray_pip)  # one-line errors, before out
     if out is not None:
         prepare_output_dir(out)
 
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TextColumn("{task.fields[last]}"),
-    )
-    with Progress(*columns, console=err) as bar:
-        task = bar.add_task("episodes", total=None, last="")
+    def resuming(counts: dict, console) -> None:
+        if counts["skipped"] or counts["retried"] or counts["superseded"]:
+            _say(console, _resume_message(out, counts, retry_failed))
 
-        def progress(row: dict) -> None:
-            if "total" in row:
-                bar.update(task, total=row["total"], completed=row["skipped"])
-                if row["skipped"] or row["retried"] or row["superseded"]:
-                    _say(bar.console, _resume_message(out, row, retry_failed))
-                return
-            mark = "ok" if row.get("status") == "ok" else "FAILED"
-            bar.update(task, advance=1, last=f"{row['controller']} {row['condition']} {mark}")
+    def last(row: dict) -> str:
+        mark = "ok" if row.get("status") == "ok" else "FAILED"
+        return f"{row['controller']} {row['condition']} {mark}"
 
-        rows = run_sweep(
-            plan.specs,
-            out=out,
-            workers=workers,
-            progress=progress,
-            config=plan.config,
-            backend=backend,
-            retry_failed=retry_failed,
-            address=address,
-            ray_pip=ray_pip,
-        )
+    with Bars(describe=last, on_start=resuming, console=err) as progress:
+        rows = run_sweep(plan.specs, out=out, progress=progress, config=plan.config,
+                         retry_failed=retry_failed, execution=execution)  # fmt: skip
     kept = len(rows) if out is not None else 0  # for Ctrl-C during the report
     _SWEPT.update(kept=kept, todo=len(rows) - kept)
     return plan, rows

@@ -1,8 +1,8 @@
-"""The tasks the observability sweep can run, with their paper-size and quick budgets.
+"""The observability sweep's specification: the tasks, their budgets and settings.
 
-:mod:`decentral.studies.observability.sweep` runs them and
-:mod:`decentral.studies.observability.results` tabulates their runs; both read the tasks
-here, so the results never import the sweep that writes them.
+What one sweep trains (:class:`Budget`: settings x seeds, steps, evaluations) for each task
+(:data:`TASKS`), and the checks of a ``--settings`` list against what a task can take; the
+runs themselves are :mod:`decentral.studies.observability.run`.
 """
 
 from __future__ import annotations
@@ -86,3 +86,60 @@ def get_task(name: str) -> SweepTask:
     if name not in TASKS:
         raise ConfigError(f"unknown task {name!r}; accepted: {', '.join(TASKS)}")
     return TASKS[name]
+
+
+def parse_settings(task: SweepTask, text: str | None, quick: bool) -> tuple[Any, ...]:
+    """``"2,4,8"`` (or the budget's default) checked against what ``task`` can take."""
+    budget = task.quick if quick else task.full
+    if text is None:
+        for setting in budget.settings:
+            task_config(task.name, setting)  # a missing package is named before any run
+        return budget.settings
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    if not items:
+        raise ConfigError(f"--settings is empty; give e.g. {_example(task)}")
+    settings: list[Any] = []
+    for item in items:
+        if task.name == "reach":
+            from decentral.control.observability import get_observation_set
+
+            get_observation_set(item)  # unknown -> one-line error naming the sets
+            settings.append(item)
+            continue
+        try:
+            value = int(item)
+        except ValueError:
+            raise ConfigError(
+                f"setting {item!r} of {task.name} is not an integer {task.setting}; "
+                f"give e.g. {_example(task)}"
+            ) from None
+        task_config(task.name, value)  # out of range -> the task's one-line error
+        settings.append(value)
+    return tuple(settings)
+
+
+def _example(task: SweepTask) -> str:
+    return ",".join(str(s) for s in task.full.settings)
+
+
+def task_config(name: str, setting: Any) -> Any:
+    """The task package's config for ``setting`` (a missing package names the extra)."""
+    if name == "reach":
+        return setting
+    try:  # the task modules import their package lazily: ask for it up front
+        if name == "simple-spread":
+            import mpe2  # noqa: F401
+
+            from decentral.studies.observability.tasks.simple_spread import SpreadConfig
+
+            return SpreadConfig(k=int(setting))
+        from pettingzoo.sisl.pursuit import pursuit_base  # noqa: F401 (needs pygame)
+
+        from decentral.studies.observability.tasks.pursuit import PursuitConfig
+
+        return PursuitConfig(obs_range=int(setting))
+    except ImportError as exc:
+        raise ConfigError(
+            f"task {name!r} needs the package {exc.name!r}; install it with: "
+            "pip install 'decentral[marl]'"
+        ) from None
