@@ -240,7 +240,6 @@ def test_experiments_and_analysis_load_no_simulator_or_model(name):
 POLICY = sorted(m for m in MODULES if _within(m, ("decentral.learned.policy",)))
 
 
-@pytest.mark.xfail(strict=True, reason="learned helper")
 def test_learned_policy_imports_no_training_algorithm():
     assert POLICY
     bad = {

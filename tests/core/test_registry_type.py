@@ -2,6 +2,7 @@
 entry-point group whose failures are one line naming the entry point."""
 
 import pickle
+import re
 import warnings
 from importlib.metadata import EntryPoint
 
@@ -132,6 +133,8 @@ def test_each_group_is_named_once_and_only_in_the_registry_module():
             if path.name == "registry.py" and path.parent.name == "decentral":
                 continue
             text = path.read_text()
+            if path.name == "fingerprint.py":  # module names, two of them spelled like groups
+                text = re.sub(r'(?m)^ *"[\w.]+": "[\w.]+",$', "", text)
             for value in values:
                 assert f'"{value}"' not in text, f"{path} spells the group {value!r} again"
 
