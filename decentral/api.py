@@ -30,7 +30,7 @@ from decentral.episode.metrics import summarize
 from decentral.episode.runner import EpisodeResult, run_episode
 from decentral.errors import ConfigError
 from decentral.experiments.execution import Execution
-from decentral.experiments.results import has_episodes, load_frame
+from decentral.experiments.results import check_results, load_frame
 from decentral.experiments.scenario import EpisodeSpec, Scenario, check_dynamics, load_scenario
 from decentral.experiments.sweep import Progress, SweepRows, run_sweep
 from decentral.faults.conditions import get_condition
@@ -304,24 +304,6 @@ def load_results(out: str | Path) -> Any:
     control_dt, success_tol, status, reason), every metric and controller statistic a
     column."""
     return load_frame(check_results(out))
-
-
-def check_results(out: str | Path) -> Path:
-    """``out`` as a :class:`Path` if it is a results folder (it holds an ``episodes/``
-    folder), else a one-line :class:`ConfigError` saying what it is not.
-
-    Args:
-        out: the folder a sweep wrote (``decentral sweep --out``, ``dc.sweep(out=...)``).
-
-    Returns:
-        ``Path(out)``.
-    """
-    path = Path(out)
-    if not path.exists():
-        raise ConfigError(f"results folder {str(path)!r} does not exist")
-    if not has_episodes(path):
-        raise ConfigError(f"{str(path)!r} holds no episodes/ folder; is it a results folder?")
-    return path
 
 
 __all__ = [

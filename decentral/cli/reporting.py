@@ -40,7 +40,7 @@ app.add_typer(report_app, name="report")
 
 def _results(folder: Path) -> Path:
     """``folder`` if it is a results folder, else the API's one-line error."""
-    from decentral.api import check_results
+    from decentral.experiments.results import check_results
 
     return check_results(folder)
 

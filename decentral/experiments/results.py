@@ -187,7 +187,26 @@ def load_provenance(out: str | Path) -> dict[str, Any]:
         return {}
 
 
+def check_results(out: str | Path) -> Path:
+    """``out`` as a :class:`Path` if it is a results folder (it holds an ``episodes/``
+    folder), else a one-line :class:`ConfigError` saying what it is not.
+
+    Args:
+        out: the folder a sweep wrote (``decentral sweep --out``, ``dc.sweep(out=...)``).
+
+    Returns:
+        ``Path(out)``.
+    """
+    path = Path(out)
+    if not path.exists():
+        raise ConfigError(f"results folder {str(path)!r} does not exist")
+    if not has_episodes(path):
+        raise ConfigError(f"{str(path)!r} holds no episodes/ folder; is it a results folder?")
+    return path
+
+
 __all__ = [
+    "check_results",
     "episode_path",
     "episode_records",
     "export_table",

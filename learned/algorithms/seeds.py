@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import re
 import shutil
-import statistics
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -33,8 +32,6 @@ from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir, shi
 SEED_FORMS = "a seed N, a range A-B or a list such as 1,3,7 (mixable: 1-3,7)"
 #: shipped ablation families (folders under ``checkpoints/``) and what they change
 FAMILIES = {"paper-reward": "the paper's exact reward, RewardConfig.paper()"}
-#: the goal for the median training time to nominal success, per seed [s]
-SUCCESS_TIME_GOAL = 180.0
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -229,61 +226,11 @@ def shipped_summaries(family: str | None = None) -> dict[str, list[dict[str, Any
     }
 
 
-# --- the benchmark -------------------------------------------------------------------
-
-
-def time_to_success(family: str = "") -> dict[str, Any]:
-    """Median training time per shipped seed to nominal success (``success_at`` of each
-    seed's JSON: the first MuJoCo evaluation meeting the success criterion; evaluation
-    time excluded) and steps, per method and over all seeds; a seed that never succeeded
-    within its budget counts as infinitely slow. ``family``: an ablation (``paper-reward``)."""
-    if family and family not in FAMILIES:
-        raise ConfigError(f"unknown family {family!r}; accepted: {', '.join(FAMILIES)}")
-    per_method: dict[str, Any] = {}
-    every: list[float] = []
-    for algo, summaries in shipped_summaries(family or None).items():
-        times = [_success_time(s) for s in summaries]
-        steps = [_success_time(s, "step") for s in summaries]
-        every += times
-        per_method[algo] = {
-            "seeds": [s["seed"] for s in summaries],
-            "success_time_s": [None if t == float("inf") else round(t, 1) for t in times],
-            "success_step": [None if t == float("inf") else int(t) for t in steps],
-            "succeeded": sum(t < float("inf") for t in times),
-            "median_s": _median(times),
-            "median_step": _median(steps),
-            "budget_steps": sorted({s["steps"] for s in summaries}),
-        }
-    median = _median(every)
-    return {
-        "family": family or "tuned",
-        "methods": per_method,
-        "median_s": median,
-        "goal_s": SUCCESS_TIME_GOAL,
-        "meets_goal": median is not None and median <= SUCCESS_TIME_GOAL,
-        "note": "training wall time (evaluations excluded) as recorded when each seed "
-        "trained, on a machine that may have been shared; steps do not depend on the load",
-    }
-
-
-def _success_time(summary: dict[str, Any], key: str = "train_time") -> float:
-    hit = summary.get("success_at")
-    return float(hit[key]) if isinstance(hit, dict) else float("inf")
-
-
-def _median(times: list[float]) -> float | None:
-    if not times:
-        return None
-    median = statistics.median(times)
-    return None if median == float("inf") else round(median, 1)
-
-
 __all__ = [
     "FAMILIES",
     "SEED_FORMS",
     "parse_seeds",
     "ship_run",
     "shipped_summaries",
-    "time_to_success",
     "train_seeds",
 ]

@@ -13,7 +13,8 @@ import pytest
 from decentral.api import resolve_controllers
 from decentral.control.specs import build_team, check_spec, declared_runs, split_run
 from decentral.errors import ConfigError, UnknownNameError
-from decentral.learned.algorithms.seeds import parse_seeds, ship_run, time_to_success, train_seeds
+from decentral.learned.algorithms.seeds import parse_seeds, ship_run, train_seeds
+from decentral.learned.benchmarks.time_to_success import time_to_success
 from decentral.learned.policy.checkpoint import (
     CHECKPOINT_DIR,
     DEFAULT_SEED,
