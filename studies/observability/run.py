@@ -138,7 +138,10 @@ def _task_module(name: str) -> Any:
 
 def _make_task(job: StudyRun, num_envs: int, seed: int) -> Any:
     module, config = _task_module(job.task), task_config(job.task, job.setting)
-    batched = module.BatchedSpread if job.task == "simple-spread" else module.VecPursuit
+    if job.task == "simple-spread":
+        batched = module.BatchedSpread
+    else:
+        from decentral.studies.observability.tasks.pursuit_twin import VecPursuit as batched
     return batched(config, num_envs, seed=seed)
 
 

@@ -182,7 +182,7 @@ def classical_ladder(
     from decentral.control.interface import Team
     from decentral.episode.runner import run_episode
     from decentral.learned.policy.evaluate import eval_targets, evaluate
-    from decentral.registry import build_team
+    from decentral.control.specs import build_team
 
     chosen = eval_targets(random_targets=targets - 3, seed=1)
     rows = []

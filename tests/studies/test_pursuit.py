@@ -11,6 +11,7 @@ import torch
 from decentral.errors import ConfigError
 from decentral.studies.observability.tasks import MultiAgentTask
 from decentral.studies.observability.tasks import pursuit as P
+from decentral.studies.observability.tasks.pursuit_twin import VecPursuit
 
 pytest.importorskip("pettingzoo.sisl")
 torch.set_num_threads(1)
@@ -154,7 +155,7 @@ TWIN_CASES = {
 def test_twin_equals_parallel_env_step_for_step(case):
     config, steps = TWIN_CASES[case]
     num_envs = 3
-    twin = P.VecPursuit(config, num_envs, seed=11)
+    twin = VecPursuit(config, num_envs, seed=11)
     obs, state = twin.reset()
     envs = [P.make_package_env(config) for _ in range(num_envs)]
     names = list(envs[0].possible_agents)
@@ -209,7 +210,7 @@ def test_vecpursuit_is_a_seeded_multiagent_task():
     config = P.PursuitConfig(
         obs_range=10, x_size=8, y_size=8, n_pursuers=3, n_evaders=4, max_cycles=5
     )
-    task: MultiAgentTask = P.VecPursuit(config, 4, seed=3)
+    task: MultiAgentTask = VecPursuit(config, 4, seed=3)
     assert (task.num_envs, task.num_agents, task.num_actions) == (4, 3, 5)
     assert (task.obs_size, task.state_size) == (300, 192)
     with pytest.raises(ConfigError, match="before reset"):
@@ -218,7 +219,7 @@ def test_vecpursuit_is_a_seeded_multiagent_task():
     assert obs.shape == (4, 3, 300) and obs.dtype == torch.float32
     assert state.shape == (4, 192) and state.dtype == torch.float32
     assert len(set(task.episode_seeds.tolist())) == 4
-    other = P.VecPursuit(config, 4, seed=3)
+    other = VecPursuit(config, 4, seed=3)
     other.reset()
     rng = np.random.default_rng(0)
     for t in range(5):  # noqa: B007 (t is checked after the loop)
@@ -287,9 +288,9 @@ def test_config_errors_are_one_line(kwargs, field):
 
 def test_other_errors_are_config_errors():
     with pytest.raises(ConfigError, match="num_envs"):
-        P.VecPursuit(P.PursuitConfig(), 0)
+        VecPursuit(P.PursuitConfig(), 0)
     with pytest.raises(ConfigError, match="seed"):
-        P.VecPursuit(P.PursuitConfig(), 2, seed=-1)
+        VecPursuit(P.PursuitConfig(), 2, seed=-1)
 
 
 @pytest.mark.parametrize(("max_cycles", "truncated"), [(1, True), (2, False)])
@@ -302,7 +303,7 @@ def test_the_last_catch_ends_the_episode_as_the_package_says(max_cycles, truncat
     )  # fmt: skip
     env, _, _ = _package_world(config, [(1, 0)], [(0, 0)])
     _, r, term, trunc, _ = env.step({"pursuer_0": 0})
-    twin = P.VecPursuit(config, 1, seed=0)
+    twin = VecPursuit(config, 1, seed=0)
     twin.reset()
     twin.pursuer_cells[0], twin.evader_cells[0] = 1 * 5 + 0, 0
     out = twin.step(torch.zeros(1, 1, dtype=torch.long))

@@ -60,6 +60,11 @@ class MultiAgentTask(Protocol):
         ...
 
 
+def is_whole(value: Any) -> bool:
+    """``value`` is an integer (Python or numpy), not a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
 def check_actions(actions: Any, shape: tuple[int, ...], num_actions: int) -> np.ndarray:
     """``actions`` as an array if they are integers of ``shape`` in ``0..num_actions - 1``,
     else a one-line :class:`~decentral.errors.ConfigError` saying what was given."""

@@ -56,7 +56,7 @@ import numpy as np
 import torch
 
 from decentral.errors import ConfigError
-from decentral.studies.observability.tasks import TaskStep, package_returns
+from decentral.studies.observability.tasks import TaskStep, is_whole, package_returns
 from decentral.studies.observability.tasks.upstream import SPREAD_MODULES, make_parallel_env
 
 if TYPE_CHECKING:
@@ -109,11 +109,11 @@ class SpreadConfig:
 
     def __post_init__(self) -> None:
         n, k = self.num_agents, self.k
-        if not _is_int(n) or n < 2:
+        if not is_whole(n) or n < 2:
             raise ConfigError(
                 f"num_agents={n!r} is not a whole number of at least 2; accepted: 2, 3, ..."
             )
-        if not _is_int(k):
+        if not is_whole(k):
             raise ConfigError(
                 f"k={k!r} is not a whole number of other agents; accepted: 1..{n - 1}"
             )
@@ -126,7 +126,7 @@ class SpreadConfig:
                 f"k={k} is more than the {n - 1} other agents of simple-spread with N={n}; "
                 f"accepted: 1..{n - 1}"
             )
-        if not _is_int(self.max_cycles) or self.max_cycles < 1:
+        if not is_whole(self.max_cycles) or self.max_cycles < 1:
             raise ConfigError(
                 f"max_cycles={self.max_cycles!r} is not a positive whole number; "
                 "accepted: 1, 2, ..."
@@ -150,10 +150,6 @@ class SpreadConfig:
     def state_size(self) -> int:
         """``6N``."""
         return 6 * self.num_agents
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 def observation_layout(config: SpreadConfig) -> list[tuple[str, int]]:
@@ -305,7 +301,7 @@ class BatchedSpread:
     def __init__(
         self, config: SpreadConfig, num_envs: int, seed: int = 0, device: str | torch.device = "cpu"
     ) -> None:
-        if not _is_int(num_envs) or num_envs < 1:
+        if not is_whole(num_envs) or num_envs < 1:
             raise ConfigError(
                 f"num_envs={num_envs!r} is not a positive whole number; accepted: 1, 2, ..."
             )
