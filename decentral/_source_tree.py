@@ -1,11 +1,12 @@
-"""Map ``decentral.controllers``, ``decentral.learned`` and ``decentral.scenarios`` to the
-repository's top-level folders when ``decentral`` is imported from a source tree.
+"""Map ``decentral.controllers``, ``decentral.learned``, ``decentral.studies`` and
+``decentral.scenarios`` to the repository's top-level folders when ``decentral`` is
+imported from a source tree.
 
 The build maps those folders into the package (``pyproject.toml``, ``package-dir``). A
 script run from the repository root after a plain (not editable) ``pip install .`` imports
 the local ``decentral/`` folder instead of the installed package -- the script's folder
 comes first on ``sys.path`` -- and that folder has no ``controllers/``. Imported first by
-``decentral/__init__.py``, this module adds a finder that maps the three names the way the
+``decentral/__init__.py``, this module adds a finder that maps those names the way the
 build does, so such scripts work as they do with an editable install.
 """
 
@@ -18,7 +19,7 @@ from pathlib import Path
 
 PACKAGE = "decentral"
 #: subpackages built from the repository's top-level folders of the same names
-SUBPACKAGES = ("controllers", "learned", "scenarios")
+SUBPACKAGES = ("controllers", "learned", "studies", "scenarios")
 
 
 class _SourceTreeFinder(importlib.abc.MetaPathFinder):
@@ -38,7 +39,7 @@ def _map_source_tree() -> None:
     sibling folders hold the plug-in packages, let ``decentral.<name>`` import from them.
 
     A finder placed last on ``sys.meta_path``, so an installed mapping (an editable
-    install's) or a real subpackage always wins; it answers for those three names only."""
+    install's) or a real subpackage always wins; it answers for those names only."""
     here = Path(__file__).resolve().parent  # decentral/
     root = here.parent
     try:

@@ -2,20 +2,7 @@
 
 from __future__ import annotations
 
-import sys
-
-from decentral.cli import main
-
-
-def _cli(monkeypatch, capsys, *args):
-    monkeypatch.setattr(sys, "argv", ["decentral", *args])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from cli_helpers import run_cli as _cli
 
 
 def test_mpc_prints_a_row_per_mpc_and_solver(monkeypatch, capsys):

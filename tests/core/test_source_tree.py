@@ -16,13 +16,14 @@ SCRIPT = f"""
 import json, sys
 sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
 sys.path.insert(0, {str(ROOT)!r})
-import decentral.controllers.ikpi, decentral.learned, decentral.scenarios
+import decentral.controllers.ikpi, decentral.learned, decentral.studies, decentral.scenarios
 from importlib import resources
 import decentral
 print(json.dumps({{
     "decentral": decentral.__file__,
     "controllers": decentral.controllers.__file__,
     "learned": decentral.learned.__file__,
+    "studies": decentral.studies.__file__,
     "scenarios": sorted(p.name for p in resources.files("decentral.scenarios").iterdir()),
     "tests": __import__("importlib.util").util.find_spec("decentral.tests") is not None,
 }}))
@@ -38,5 +39,6 @@ def test_the_source_tree_maps_the_plug_in_folders_into_decentral(tmp_path):
     assert found["decentral"] == str(ROOT / "decentral" / "__init__.py")
     assert found["controllers"] == str(ROOT / "controllers" / "__init__.py")
     assert found["learned"] == str(ROOT / "learned" / "__init__.py")
+    assert found["studies"] == str(ROOT / "studies" / "__init__.py")
     assert "paper.toml" in found["scenarios"]
-    assert not found["tests"]  # only the three mapped folders, nothing else at the root
+    assert not found["tests"]  # only the mapped folders, nothing else at the root

@@ -3,23 +3,11 @@
 from __future__ import annotations
 
 import json
-import sys
 
 import pytest
+from cli_helpers import run_cli as _cli
 
-from decentral.cli import main
 from decentral.learned.benchmarks import learning, policy_speed
-
-
-def _cli(monkeypatch, capsys, *args):
-    monkeypatch.setattr(sys, "argv", ["decentral", *args])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_policy_speed_prints_each_path(monkeypatch, capsys):

@@ -3,25 +3,12 @@
 from __future__ import annotations
 
 import json
-import sys
 
 import pytest
-
-from decentral.cli import main
+from cli_helpers import run_cli as _cli
 
 BENCHMARKS = ("paper", "protocol", "loop", "workers", "regenerate", "wheeled", "ray-cluster",
               "ikpi", "mpc", "seeds", "learning", "policy-speed", "sb3-race")  # fmt: skip
-
-
-def _cli(monkeypatch, capsys, *args):
-    monkeypatch.setattr(sys, "argv", ["decentral", *args])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_every_benchmark_is_a_bench_command(monkeypatch, capsys):

@@ -3,26 +3,14 @@
 from __future__ import annotations
 
 import json
-import sys
 
 import pytest
+from cli_helpers import run_cli as _cli
 
 from decentral.benchmarks.protocol import bare_physics, controller_family
-from decentral.cli import main
 from decentral.experiments.scenario import parse_scenario
 
 TINY = parse_scenario('name = "tiny"\ntargets = ["p1"]\nconditions = ["nominal"]\nduration = 2.0\n')
-
-
-def _cli(monkeypatch, capsys, *args):
-    monkeypatch.setattr(sys, "argv", ["decentral", *args])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 @pytest.mark.parametrize(

@@ -5,22 +5,9 @@ from __future__ import annotations
 
 import csv
 import json
-import sys
 
 import pytest
-
-from decentral.cli import main
-
-
-def _cli(monkeypatch, capsys, *args):
-    monkeypatch.setattr(sys, "argv", ["decentral", *args])
-    code = 0
-    try:
-        main()
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from cli_helpers import run_cli as _cli
 
 
 @pytest.fixture(scope="module")
