@@ -250,7 +250,7 @@ class CentralizedIKPI(_PIController):
 
     ``posture_gain``: 0 (default) regularizes the arm with a damping task; 1 is the former
     posture task toward home (:class:`LegacyCentralizedIKPI`). ``lm_damping``: as the arm
-    agents' (:class:`_MinkIK`); without it, under the acceleration limits, the stretched arm
+    agents' (``_MinkIK``); without it, under the acceleration limits, the stretched arm
     reaching for a target above all reach keeps oscillating 2-18 cm off the optimum."""
 
     agents = ("base", "arm")
@@ -426,7 +426,7 @@ class ArmIKPI(HeightArmIKPI):
 
     One mink IK on the 3-D hand position, base frozen at the origin of its mount frame. The
     height always follows the PI law on the target's height. The plane depends on who moves
-    the hand, which a :class:`~decentral.controllers.fdi.HandMotionObserver` tells from the
+    the hand, which a :class:`~decentral.controllers.fdi.hand.HandMotionObserver` tells from the
     arm's own observations: while the base moves it (the hand does not move as the arm's own
     joints move it), the arm leaves the plane to the base and holds the hand's offset from
     the base where it was when the base took over (home at the start; gain ``hold_gain``),

@@ -233,7 +233,7 @@ def sweep(
     ``backend="ray", address="ray://head:10001"`` runs the episodes on a Ray cluster whose
     nodes need only Python and Ray: decentral, the plug-in modules the controllers name and
     (``ray_pip``, default) their pinned requirements go there through Ray's runtime_env;
-    every episode file is written here as its row arrives (see :func:`run_sweep`).
+    every episode file is written here as its row arrives (see :func:`~decentral.experiments.sweep.run_sweep`).
 
     Failed episodes do not raise: the list's ``ok`` is False, ``failed`` holds their rows
     (each with its ``reason``), and a warning gives their count.

@@ -1,11 +1,25 @@
-"""Sphinx configuration: MyST markdown pages and MyST-NB text notebooks executed at build."""
+"""Sphinx configuration: MyST markdown pages, MyST-NB text notebooks executed at build, and
+the API reference (autodoc + autosummary, Google-style docstrings read by napoleon)."""
 
 from __future__ import annotations
 
+import ast
+import builtins
+import collections.abc
+import importlib
 import importlib.util
+import inspect
+import itertools
 import os
+import shutil
 import sys
+import types
+import typing
 from pathlib import Path
+from types import ModuleType
+
+from sphinx import addnodes
+from sphinx.util.nodes import make_refnode
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -28,9 +42,18 @@ copyright = "2026, decentral maintainers"
 
 # MathJax served from _static (sphinx-mathjax-offline), not a CDN: formulas render offline
 # (scripts/build_docs.sh checks that no page loads a script or stylesheet from the network)
-extensions = ["myst_nb", "sphinx.ext.mathjax", "sphinx-mathjax-offline"]
-source_suffix = {".md": "myst-nb"}
+extensions = [
+    "myst_nb",
+    "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.napoleon",
+]
+# .rst: the module pages autosummary writes under api/ (it writes reStructuredText only)
+source_suffix = {".rst": "restructuredtext", ".md": "myst-nb"}  # .rst first: autosummary picks it
 exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints", "README.md"]
+templates_path = ["_templates"]
 
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
 myst_heading_anchors = 3
@@ -43,6 +66,33 @@ nb_execution_timeout = 240
 nb_merge_streams = True
 nb_render_markdown_format = "myst"  # Markdown outputs (tables) are parsed as MyST
 nb_kernel_rgx_aliases = {".*": "python3"}
+
+# API reference (api.md): one page per module, generated afresh at every build.
+autosummary_generate = True
+autosummary_ignore_module_all = True
+autodoc_default_options = {
+    "members": True,
+    "undoc-members": True,  # a constant or a field without a docstring is still a link target
+    "show-inheritance": True,
+    "member-order": "bysource",
+    "no-value": True,  # registries and tables are read in the code, not printed here
+    # each object once, on the page of the module that defines it (a re-export in __all__
+    # would be a second description of the same object)
+    "ignore-module-all": True,
+}
+autodoc_typehints = "signature"
+autodoc_typehints_format = "short"
+autodoc_preserve_defaults = True
+autoclass_content = "class"
+python_use_unqualified_type_names = True
+napoleon_google_docstring = True
+napoleon_numpy_docstring = False
+napoleon_use_ivar = True  # an "Attributes:" section must not describe a field a second time
+napoleon_use_rtype = False
+# Every cross-reference to decentral must resolve: a `:func:` that points nowhere is a warning
+# (so an error). Names outside the package (numpy, torch, the standard library) have no
+# inventory here (the build is offline) and are not checked: see _outside_the_package.
+nitpicky = True
 
 html_theme = "furo"
 html_title = "decentral"
@@ -69,3 +119,206 @@ def _tutorial_notebooks() -> str:
 
 
 html_extra_path = [_tutorial_notebooks()]
+
+
+def _canonical(name: str, obj: object) -> str:
+    """Where ``decentral.NAME`` is defined: the page of the API reference that documents it."""
+    module, qualname = getattr(obj, "__module__", None), getattr(obj, "__qualname__", None)
+    if isinstance(module, str) and module.startswith("decentral.") and qualname == name:
+        return f"{module}.{name}"
+    for modname in sorted(m for m in sys.modules if m.startswith("decentral.")):
+        mod = sys.modules[modname]
+        if getattr(mod, name, None) is not obj or not getattr(mod, "__file__", None):
+            continue
+        tree = ast.parse(Path(mod.__file__).read_text(encoding="utf-8"))
+        for node in tree.body:
+            targets = node.targets if isinstance(node, ast.Assign) else [getattr(node, "target", 0)]
+            if any(isinstance(t, ast.Name) and t.id == name for t in targets):
+                return f"{modname}.{name}"
+    raise RuntimeError(f"docs/conf.py: no module of decentral defines decentral.{name}")
+
+
+def _top_level_table() -> None:
+    """Write ``api/toplevel.txt``: ``decentral.__all__`` as autosummary tables that link to
+    each name's own module page (documenting a name twice would be a duplicate warning)."""
+    api = ROOT / "docs" / "api"
+    for stale in api.iterdir() if api.is_dir() else ():
+        if stale.name != ".gitignore":  # pages of modules since removed must not linger
+            shutil.rmtree(stale) if stale.is_dir() else stale.unlink()
+    api.mkdir(exist_ok=True)
+    decentral = importlib.import_module("decentral")
+    groups: dict[str, list[str]] = {"Functions": [], "Classes": [], "Errors": [], "Data": []}
+    for name in decentral.__all__:
+        obj = getattr(decentral, name)
+        if inspect.isclass(obj) and issubclass(obj, BaseException):
+            group = "Errors"
+        elif inspect.isclass(obj):
+            group = "Classes"
+        elif callable(obj):
+            group = "Functions"
+        else:
+            group = "Data"
+        groups[group].append(_canonical(name, obj))
+    lines = []
+    for title, names in groups.items():
+        if names:
+            lines += [f".. rubric:: {title}", "", ".. autosummary::", ""]
+            lines += [f"   ~{n}" for n in names] + [""]
+    (api / "toplevel.txt").write_text("\n".join(lines), encoding="utf-8")
+
+
+_top_level_table()
+
+# abbreviations the code's type hints use for modules imported under another name
+_MODULE_ALIASES = {"np", "npt", "pd", "nn", "th"}
+
+
+def _outside_the_package(app, domain, node) -> bool | None:
+    """Silence a missing Python reference to a name outside decentral (no inventory offline);
+    a name of decentral, or an unqualified name that is no builtin, still warns."""
+    if domain is None or domain.name != "py":
+        return None
+    target = node.get("reftarget", "").lstrip("~.")
+    head = target.split(".")[0]
+    if head == "decentral":
+        return True if _in_signature(node) and _unlisted(target) else None
+    if "." not in target:  # a builtin, a typing name, or a module such as ``difflib``
+        known = any(hasattr(m, target) for m in (builtins, typing, types, collections.abc))
+        if known or (node.get("reftype") == "mod" and _importable(target)):
+            return True
+        return None
+    if head in _MODULE_ALIASES or _importable(head):
+        return True
+    return None
+
+
+def _in_signature(node) -> bool:
+    while node is not None:
+        if isinstance(node, addnodes.desc_signature):
+            return True
+        node = node.parent
+    return False
+
+
+def _unlisted(target: str) -> bool:
+    """A type in a signature the reference cannot list: a private class or a TypeVar."""
+    if any(part.startswith("_") for part in target.split(".")):
+        return True
+    module, _, attr = target.rpartition(".")
+    return isinstance(getattr(sys.modules.get(module), attr, None), typing.TypeVar)
+
+
+def _importable(name: str) -> bool:
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+# napoleon reads an attribute's first line "text: more" as "type: description"; the package's
+# attribute, constant and property docstrings are prose, so they skip napoleon.
+_PROSE = {"attribute", "data", "property"}
+_kept: dict[str, list[str]] = {}
+
+
+def _keep_prose(app, what, name, obj, options, lines) -> None:
+    if what in _PROSE:
+        _kept[name] = list(lines)
+
+
+def _restore_prose(app, what, name, obj, options, lines) -> None:
+    if what in _PROSE and name in _kept:
+        lines[:] = _kept.pop(name)
+
+
+def _modules_as_modules(app) -> None:
+    """Rewrite a generated page that autosummary took for a function: a package that re-exports
+    a function under its module's name (``decentral.robot.pinocchio_model``) hides the module
+    behind the function when looked up by attribute."""
+    for page in (ROOT / "docs" / "api").glob("*.rst"):
+        text = page.read_text(encoding="utf-8")
+        if ".. automodule::" in text or not isinstance(sys.modules.get(page.stem), ModuleType):
+            continue
+        title = page.stem.replace("_", r"\_")
+        page.write_text(f"{title}\n{'=' * len(title)}\n\n.. automodule:: {page.stem}\n")
+
+
+def _no_factory_defaults(app, what, name, obj, options, signature, return_annotation):
+    """A dataclass field's ``default_factory`` shows as ``<factory>``, which no signature
+    parser reads; show ``...`` instead."""
+    if signature and "<factory>" in signature:
+        signature = signature.replace("<factory>", "...")
+    return signature, return_annotation
+
+
+def _public_bases(app, name, obj, options, bases: list) -> None:
+    """Show a private base class as the public classes it derives from."""
+    out: list = []
+    todo = list(bases)
+    while todo:
+        base = todo.pop(0)
+        if getattr(base, "__name__", "").startswith("_"):
+            todo[:0] = [b for b in base.__bases__ if b is not object]
+        elif base not in out:
+            out.append(base)
+    bases[:] = out
+
+
+def _nearest_by_name(app, env, node, contnode):
+    """Resolve a short name (``:class:`ConfigError``` in a module that imports it) to the one
+    documented object of that name, or, among several, to the one nearest the referring
+    module (the longest shared dotted prefix); a tie stays unresolved and warns."""
+    if node.get("refdomain") != "py":
+        return None
+    py = env.get_domain("py")
+    module = node.get("py:module") or ""
+    found = py.find_obj(env, module, node.get("py:class"), node["reftarget"], node["reftype"], 1)
+    if not found:
+        return None
+
+    def shared(name: str) -> int:
+        pairs = zip(name.split("."), module.split("."), strict=False)
+        return sum(1 for _ in itertools.takewhile(lambda p: p[0] == p[1], pairs))
+
+    best = max(shared(name) for name, _ in found)
+    nearest = [(name, obj) for name, obj in found if shared(name) == best]
+    if len(nearest) != 1:
+        return None
+    name, obj = nearest[0]
+    return make_refnode(app.builder, node["refdoc"], obj.docname, obj.node_id, contnode, name)
+
+
+def _no_foreign_docstrings(app, what, name, obj, options, lines) -> None:
+    """Drop a docstring a method inherits from outside decentral (gymnasium's ``Env.step``):
+    it describes the base class, in its own markup."""
+    if what != "method" or getattr(obj, "__doc__", "") is not None:
+        return
+    module, _, attr = name.rpartition(".")
+    path = module.split(".")
+    owner = next(
+        (
+            sys.modules[".".join(path[:i])]
+            for i in range(len(path), 0, -1)
+            if ".".join(path[:i]) in sys.modules
+        ),
+        None,
+    )
+    for part in path[len(owner.__name__.split(".")) :] if owner else ():
+        owner = getattr(owner, part, None)
+    for base in getattr(owner, "__mro__", ())[1:]:
+        doc = getattr(base.__dict__.get(attr), "__doc__", None)
+        if doc:
+            if not base.__module__.startswith("decentral"):
+                lines[:] = []
+            return
+
+
+def setup(app) -> None:
+    app.connect("autodoc-process-docstring", _no_foreign_docstrings, priority=950)
+    app.connect("missing-reference", _nearest_by_name)
+    app.connect("builder-inited", _modules_as_modules, priority=900)  # after autosummary
+    app.connect("autodoc-process-signature", _no_factory_defaults)
+    app.connect("autodoc-process-bases", _public_bases)
+    app.connect("warn-missing-reference", _outside_the_package)
+    app.connect("autodoc-process-docstring", _keep_prose, priority=100)  # before napoleon (500)
+    app.connect("autodoc-process-docstring", _restore_prose, priority=900)

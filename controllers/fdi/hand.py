@@ -19,7 +19,7 @@ equations, so one snapshot does not give the yaw. Three facts do:
 3. **A still base.** Over a window of ``window`` steps in which the base stands still, the
    hand moves only as the arm moves it: ``B = p(t) - p(t - W) = R(yaw) A`` with
    ``A = r(t) - r(t - W)``. The residual ``|B - R(yaw) A|`` tells *whether the base moved
-   the hand* (:attr:`base_still`, with persistence), and a window in which the arm itself
+   the hand* (``base_still``, with persistence), and a window in which the arm itself
    moved the hand at least ``min_motion`` corrects the yaw toward the window's own rotation
    ``angle(B) - angle(A)`` (weighted by how far the hand moved against the sensor noise).
 
@@ -92,7 +92,7 @@ class HandMotionObserver:
         return self.kinematics.arm_only_ee_position(arm_q)
 
     def update(self, arm_q: np.ndarray, ee_pos: np.ndarray) -> None:
-        """Take one step's observation; updates :attr:`yaw` and :attr:`base_still`."""
+        """Take one step's observation; updates ``yaw`` and ``base_still``."""
         hand = np.array(ee_pos[:2], dtype=float)
         local = self.local_hand(arm_q)[:2]
         if not self._hands:
@@ -134,6 +134,6 @@ class HandMotionObserver:
             self._agree = 0
 
     def to_base(self, world_xyz: np.ndarray) -> np.ndarray:
-        """A world-frame vector (velocity, displacement) in the base frame, by :attr:`yaw`."""
+        """A world-frame vector (velocity, displacement) in the base frame, by ``yaw``."""
         v = np.asarray(world_xyz, dtype=float)
         return np.array([*_rotate(-self.yaw, v[:2]), v[2]])

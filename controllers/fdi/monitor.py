@@ -52,7 +52,7 @@ from decentral.episode.actuation import ActuatorState, actuate
 from decentral.robot import LIMITS
 from decentral.task.reach import CONTROL_DT
 
-#: the monitored degrees of freedom, in the order of :attr:`HealthMonitor.health`
+#: the monitored degrees of freedom, in the order of ``HealthMonitor.health``
 DOFS = ("base_v", "base_omega", *(f"arm{i}" for i in range(1, 8)))
 BASE, ARM = slice(0, 2), slice(2, 9)
 HEALTHY, WEAK, DEAD, LATE = 0, 1, 2, 3

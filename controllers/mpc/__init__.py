@@ -1,6 +1,6 @@
 """Model predictive control (casadi): a centralized whole-body MPC and a decentralized pair.
 
-Every MPC here solves, each control step, the multiple-shooting OCP (``docs/mpc.md``)
+Every MPC here solves, each control step, the multiple-shooting OCP (``docs/mpc.md``)::
 
     min  sum_{k<N} ||r(x_k, u_k, u_k - u_{k-1})||^2 + ||r_N(x_N)||^2
     s.t. x_{k+1} = f(x_k, u_k),  x_0 = observed,  u in the velocity box, x in the joint box,

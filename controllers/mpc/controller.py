@@ -184,7 +184,7 @@ class RecedingHorizonMPC(Controller):
         built once per process for each :meth:`problem_key` and copied for every instance."""
 
     def problem_key(self, options: SolverOptions) -> tuple | None:
-        """What :meth:`_define` and the transcription depend on: the class, the weights,
+        """What ``_define`` and the transcription depend on: the class, the weights,
         the horizon and step, the solver options and where compiled code comes from (None:
         build this instance's OCP anew). A subclass whose OCP reads anything else adds it."""
         from decentral.controllers.mpc import compiled, solvers
@@ -477,7 +477,7 @@ class HeightArmMPC(RecedingHorizonMPC):
 class ArmMPC(HeightArmMPC):
     """The arm agent (local set) that reaches in 3-D.
 
-    A :class:`~decentral.controllers.fdi.HandMotionObserver` estimates the base yaw from the
+    A :class:`~decentral.controllers.fdi.hand.HandMotionObserver` estimates the base yaw from the
     arm's own observations (start pose, no-side-slip dead reckoning, still-base windows) and
     tells whether the base moves the hand. While it does, the arm solves the height problem
     (height tracked, horizontal reach kept where observed); once nobody else moves the hand

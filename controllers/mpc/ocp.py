@@ -312,7 +312,7 @@ class MultipleShootingOCP:
         """Improve ``w0`` (its ``z0`` is the initial condition); ``(w, success, iterations)``.
 
         On failure ``w0`` comes back unchanged; the dual variables of a successful solve are
-        kept for the next warm start (:attr:`lam_w`, :attr:`lam_g`). RTI solvers use the
+        kept for the next warm start (``lam_w``, ``lam_g``). RTI solvers use the
         preparation :meth:`prepare` made on this ``w0`` (any ``z0``), else prepare first."""
         lbw, ubw = self.lbw.copy(), self.ubw.copy()
         lbw[: self.nz] = ubw[: self.nz] = w0[: self.nz]

@@ -133,7 +133,7 @@ class RTIFunctions:
     def feedback_function(self) -> ca.Function:
         """The feedback phase's QP data as one Function (measured nonzeros and assembly) for
         code generation: ``(w, p, fixed, lbw, ubw, lbg, ubg) -> (h, g, a, lba, uba, lbx, ubx)``,
-        the inputs of the QP solver :attr:`qp` (generated as its own function, so that each
+        the inputs of the QP solver ``qp`` (generated as its own function, so that each
         controller keeps its own solver memory, as the interpreted plug-in does)."""
         nw, ng = self.nw, self.ng
         # MX, not SX: its copies generate as loops over index tables (the SX version, one
@@ -172,7 +172,7 @@ class RTIFunctions:
         )  # fmt: skip
 
     def solve_function(self) -> ca.Function:
-        """The whole feedback phase as one Function (QP data, then :attr:`strict_qp`, which
+        """The whole feedback phase as one Function (QP data, then ``strict_qp``, which
         raises when it does not solve), for the interpreted path: one casadi call from Python
         ``(w, p, fixed, lbw, ubw, lbg, ubg, lam_x0, lam_a0) -> (dw, lam_x, lam_a)``."""
         data = self.feedback_function()

@@ -276,8 +276,8 @@ class HpipmQP:
         self._free = self._lib.mpc_hpipm_free
 
     def solve(self, h, g, a, lba, uba, lbx, ubx) -> int:
-        """Solve; the step in :attr:`dw`, ``(iterations, status, residuals...)`` in
-        :attr:`stats`; returns HPIPM's status (0: solved)."""
+        """Solve; the step in ``dw``, ``(iterations, status, residuals...)`` in
+        ``stats``; returns HPIPM's status (0: solved)."""
         return self._lib.mpc_hpipm_solve(
             self._handle, h.ctypes.data, g.ctypes.data, a.ctypes.data, lba.ctypes.data,
             uba.ctypes.data, lbx.ctypes.data, ubx.ctypes.data, self.dw.ctypes.data,

@@ -22,7 +22,9 @@ class Agent:
 
 BASE = Agent("base", spec.BASE_JOINTS, ("v", "omega"))
 ARM = Agent("arm", spec.ARM_JOINTS, tuple(f"qdot{i}" for i in range(1, 8)))
+#: the agents by name: ``base`` (the Husky) and ``arm`` (the Panda)
 AGENTS: dict[str, Agent] = {agent.name: agent for agent in (BASE, ARM)}
+#: the agents' names, in the order of the flat command vector
 AGENT_NAMES: tuple[str, ...] = tuple(AGENTS)
 
 

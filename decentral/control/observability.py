@@ -21,7 +21,7 @@ import numpy as np
 from decentral.control.agents import AGENT_NAMES
 from decentral.errors import ConfigError, ObservationError, UnknownNameError
 
-# signal name -> (size, meaning)
+#: every signal an observation may hold: name -> (size, meaning)
 SIGNALS: dict[str, tuple[int, str]] = {
     "base_pose": (3, "base x, y [m] and yaw [rad] in the world frame"),
     "base_vel": (2, "base forward velocity [m/s] and yaw rate [rad/s]"),
@@ -103,6 +103,8 @@ class Observation(Mapping[str, np.ndarray]):
 
 
 _EVERYTHING = ("base_pose", "base_vel", "arm_q", "arm_qd", "ee_pos", "target")
+#: every observation set by name: the built-in ones and those added by
+#: :func:`register_observation_set`
 OBSERVATION_SETS: dict[str, ObservationSet] = {}
 
 

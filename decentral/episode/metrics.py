@@ -38,6 +38,7 @@ from scipy import stats
 
 from decentral.task.reach import OPTIMUM_TOL, SUCCESS_TOL
 
+#: how close [m] the end effector must come to the target for an episode to succeed
 DEFAULT_SUCCESS_TOL = SUCCESS_TOL  # m
 DEFAULT_DIVERGENCE_MARGIN = 0.10  # m
 #: the episode metrics read from the optimum: NaN when it is unknown

@@ -8,7 +8,7 @@ One control step::
 
 Faults come from the :class:`~decentral.faults.conditions.Condition` (data that says what each fault
 does), limits from :mod:`decentral.robot.limits`, the physics from a
-:class:`~decentral.simulators.Simulator` (``"kinematic"`` MuJoCo by default). Every step
+:class:`~decentral.simulators.base.Simulator` (``"kinematic"`` MuJoCo by default). Every step
 returns one :class:`StepResult`; the runner, training envs and videos read only that.
 """
 
@@ -61,7 +61,7 @@ def _read_only(*signal_dicts: dict[str, np.ndarray]) -> None:
 class World:
     """A simulator of the robot under one condition, behind the one pipeline.
 
-    ``limits`` are the robot's limits and actuator lag (:class:`~decentral.robot.Limits`).
+    ``limits`` are the robot's limits and actuator lag (:class:`~decentral.robot.limits.Limits`).
     A control latency is a condition (``"latency"``, :class:`~decentral.faults.conditions.Latency`),
     so it composes with every fault.
     """

@@ -1,6 +1,6 @@
 """Scenario files: targets, conditions, repetitions, jitter and seeds, as TOML.
 
-A scenario is found by name in :mod:`decentral.scenarios` (``paper``, ``quick``, ...) or
+A scenario is found by name in ``decentral.scenarios`` (``paper``, ``quick``, ...) or
 by path. Every field is checked; errors name the file and the field::
 
     name = "paper"                 # required; everything else has a default

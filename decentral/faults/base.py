@@ -38,8 +38,9 @@ class Fault:
     def command_filter(self, control_dt: float) -> CommandFilter:
         """A fresh filter for one episode: ``filter(commands, time) -> commands``.
 
-        Stateless faults override :meth:`filter_commands`; a fault with memory (a delay)
-        overrides this and keeps its state in the returned object."""
+        Stateless faults override
+        :meth:`filter_commands <decentral.faults.base.Fault.filter_commands>`; a fault with
+        memory (a delay) overrides this and keeps its state in the returned object."""
         return self.filter_commands
 
     def observe(self, signals: dict[str, np.ndarray], rng: np.random.Generator) -> None:

@@ -299,6 +299,7 @@ class Condition:
         return fingerprint(self.definition())
 
 
+#: every condition by name: the built-in ones and those added by :func:`register_condition`
 CONDITIONS: dict[str, Condition] = {}
 GROUP = "decentral.conditions"
 #: how the argument of :func:`get_condition` may name a condition beyond the listed names

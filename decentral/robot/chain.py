@@ -6,7 +6,7 @@ then the tip frame's placement. Forward kinematics is one walk over it,
 
     oMi = oMparent * (R_j, t_j) * M_joint(q_j),      p_ee = oMn * t_tip,
 
-written once (:func:`_walk`) over a small table of array operations, so the same chain gives
+written once (``_walk``) over a small table of array operations, so the same chain gives
 a numpy, a casadi and a torch evaluator::
 
     ee_position(base_pose, arm_q)            # numpy, any batch shape (..., 3), (..., 7)

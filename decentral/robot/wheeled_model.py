@@ -37,6 +37,7 @@ from decentral.robot.description import composed_urdf
 from decentral.robot.limits import LIMITS
 
 FREE_JOINT = "base_free"
+#: the Husky's wheel joints in the MuJoCo model
 WHEELS = ("front_left_wheel", "front_right_wheel", "rear_left_wheel", "rear_right_wheel")
 #: +1 for a left wheel, -1 for a right one (the side of the skid-steer pair it belongs to)
 WHEEL_SIDE = np.array([1.0 if "left" in w else -1.0 for w in WHEELS])

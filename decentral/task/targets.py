@@ -9,6 +9,7 @@ import numpy as np
 
 from decentral.errors import ConfigError, UnknownNameError
 
+#: the named reach targets: label -> world position ``(x, y, z)`` [m]
 TARGETS: dict[str, tuple[float, float, float]] = {
     "p1": (0.4, -0.6, 0.5),
     "p2": (0.3, 2.0, 0.7),

@@ -26,6 +26,7 @@ from decentral.errors import ConfigError, interrupted
 from decentral.learned.algorithms.ppo import ALGOS
 from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir, shipped_seeds
 
+#: the accepted ways of writing seeds, for error messages
 SEED_FORMS = "a seed N, a range A-B or a list such as 1,3,7 (mixable: 1-3,7)"
 #: shipped ablation families (folders under ``checkpoints/``) and what they change
 FAMILIES = {"paper-reward": "the paper's exact reward, RewardConfig.paper()"}

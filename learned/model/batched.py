@@ -65,6 +65,7 @@ class ModelConfig:
 
 
 _BASE, _ARM = command_slices().values()
+#: the signals of the batched state, in the order of its columns
 SIGNAL_ORDER = ("base_pose", "base_vel", "arm_q", "arm_qd", "ee_pos", "target")
 STATE_SIZE = sum(SIGNALS[s][0] for s in SIGNAL_ORDER)
 

@@ -129,7 +129,7 @@ class PolicyController(Controller):
     @property
     def net(self) -> Any:
         """The actor as a torch module (built on first use: ONNX export reads its layers;
-        evaluation uses :attr:`mlp`, the same weights in float64)."""
+        evaluation uses ``mlp``, the same weights in float64)."""
         if self._net is None:
             self._net = build_actor(self._actor, self.checkpoint)
         return self._net

@@ -243,7 +243,7 @@ def read_layout(path: str | Path) -> dict[str, Any]:
 
 
 def max_error(path: str | Path, controllers: list[Any], observations: dict[str, Any]) -> float:
-    """Largest |onnxruntime - PolicyController| command difference on ``observations``
+    """Largest ``|onnxruntime - PolicyController|`` command difference on ``observations``
     (input name -> ``(n, size)`` array)."""
     try:
         import onnxruntime

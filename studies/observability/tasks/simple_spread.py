@@ -36,7 +36,7 @@ the positions *before* the step)::
     p_i <- p_i + v_i * dt
     v_i <- v_i * (1 - damping) + f_i / mass * dt
 
-with contact force c = 100, margin m = 1e-3, d_ij = |p_i - p_j| -- for *every* pair of agents,
+with contact force c = 100, margin m = 1e-3, ``d_ij = |p_i - p_j|`` -- for *every* pair of agents,
 touching or not (the softplus makes it vanish a few margins apart); landmarks take no part.
 The position moves with the velocity from *before* the step's force, so an action first shows
 in the position one step later: a step's reward never depends on that step's own action.
