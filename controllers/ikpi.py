@@ -8,9 +8,9 @@ Cartesian velocity ``u``; the IK finds joint velocities ``qdot`` solving
 
 the last row being the base's non-holonomic (no side-slip) constraint, which mink lacks.
 The regularization is a mink ``DampingTask`` on the arm (``posture_gain = 0``, the default).
-The former ``PostureTask`` toward the home pose with mink's default gain 1 -- the whole
-correction ``q_home - q`` asked for in one step -- is kept as ``posture_gain = 1``
-(``ikpi-centralized-legacy``): with a dead arm it plans, every step, a homing motion that
+``posture_gain = 1`` (``ikpi-centralized-legacy``) regularizes with a ``PostureTask`` toward
+the home pose at mink's default gain 1, the whole correction ``q_home - q`` asked for in one
+step: with a dead arm it plans, every step, a homing motion that
 saturates the joint velocities and that the base "cancels", a false fixed point far from the
 optimum (``docs/controllers.md``).
 
@@ -248,8 +248,8 @@ class _PIController(Controller):
 class CentralizedIKPI(_PIController):
     """Whole-body IK-PI on the global observation, driving base and arm.
 
-    ``posture_gain``: 0 (default) regularizes the arm with a damping task; 1 is the former
-    posture task toward home (:class:`LegacyCentralizedIKPI`). ``lm_damping``: as the arm
+    ``posture_gain``: 0 (default) regularizes the arm with a damping task; 1 is a posture
+    task toward home at gain 1 (:class:`LegacyCentralizedIKPI`). ``lm_damping``: as the arm
     agents' (``_MinkIK``); without it, under the acceleration limits, the stretched arm
     reaching for a target above all reach keeps oscillating 2-18 cm off the optimum."""
 
@@ -298,9 +298,9 @@ class CentralizedIKPI(_PIController):
 
 
 class LegacyCentralizedIKPI(CentralizedIKPI):
-    """``ikpi-centralized-legacy``: the whole-body IK-PI with the former posture task, toward
-    home at mink's default gain 1 -- kept to show the false fixed point it creates when the
-    arm is dead (``docs/controllers.md``)."""
+    """``ikpi-centralized-legacy``: the whole-body IK-PI with a posture task toward
+    home at mink's default gain 1, which shows the false fixed point such a task creates when
+    the arm is dead (``docs/controllers.md``)."""
 
     name = "ikpi-centralized-legacy"
     variant_of = "ikpi-centralized"  # teaching: not in "*"
@@ -426,7 +426,7 @@ class ArmIKPI(HeightArmIKPI):
 
     One mink IK on the 3-D hand position, base frozen at the origin of its mount frame. The
     height always follows the PI law on the target's height. The plane depends on who moves
-    the hand, which a :class:`~decentral.controllers.fdi.hand.HandMotionObserver` tells from the
+    the hand, which a :class:`~decentral.controllers.fdi.HandMotionObserver` tells from the
     arm's own observations: while the base moves it (the hand does not move as the arm's own
     joints move it), the arm leaves the plane to the base and holds the hand's offset from
     the base where it was when the base took over (home at the start; gain ``hold_gain``),

@@ -39,7 +39,20 @@ from decentral.task.targets import floor_warning, parse_target
 
 
 def as_team(controller: Any, **params: Any) -> Team:
-    """A :class:`Team` from a spec string, a Team, one controller object or a list of them."""
+    """A :class:`Team` from a spec string, a Team, one controller object or a list of them.
+
+    Args:
+        controller: a spec string (``"ikpi-decentralized"``, ``"module:Class"``,
+            ``"base=NAME,arm=NAME"``), a :class:`Team`, one controller object (with an
+            ``agents`` tuple and an ``act()`` method) or a list of controllers, one per agent.
+        **params: constructor arguments; accepted with a spec string only.
+
+    Returns:
+        The team, ready for :func:`~decentral.episode.runner.run_episode`.
+
+    Raises:
+        ConfigError: ``controller`` is none of the above, or ``params`` come with an object.
+    """
     if isinstance(controller, Team):
         team = controller
     elif isinstance(controller, str):
@@ -71,10 +84,26 @@ def run(
     dynamics: str = "kinematic",
     **params: Any,
 ) -> EpisodeResult:
-    """One episode of ``controller`` reaching ``target`` (``"p1"``, ``"x,y,z"`` or three
-    numbers). ``controller`` is a spec string (``params`` go to its constructor), a
-    :class:`Team`, a controller object or a list of controllers (one per agent);
-    ``dynamics`` the simulator backend ("kinematic" or "wheeled")."""
+    """One episode of ``controller`` reaching ``target``.
+
+    Args:
+        controller: a spec string (``params`` go to its constructor), a :class:`Team`, a
+            controller object or a list of controllers (one per agent); see :func:`as_team`.
+        target: a target label (``"p1"``), ``"x,y,z"``, or three numbers [m].
+        condition: the fault condition by name, e.g. ``"disabled_arm"`` or ``"weak_arm(0.5)@3"``.
+        seed: seeds the episode's randomness (start perturbation, sensor noise).
+        duration: episode length [s].
+        control_dt: control period [s].
+        dynamics: the simulator backend, ``"kinematic"`` or ``"wheeled"``.
+        **params: constructor arguments of a spec string's controllers.
+
+    Returns:
+        The episode's metrics, trace and status; a failed episode returns (``status``
+        ``"failed"`` with its reason) rather than raising.
+
+    Raises:
+        ConfigError: an unknown controller, target, condition or backend.
+    """
     check_dynamics(dynamics)
     team = as_team(controller, **params)
     if isinstance(target, str):
@@ -155,8 +184,25 @@ def plan_sweep(
     ``controllers`` are specs (names, ``module:Class``, per-agent mixes, ``"*"``):
     episodes may run in other processes, so controller objects are refused (register the
     class, or give it as ``module:Class``). ``conditions`` replace the scenario's;
-    ``duration`` [s] and ``repetitions`` override its own. A bad value is a
-    :class:`ConfigError` naming what is accepted."""
+    ``duration`` [s] and ``repetitions`` override its own.
+
+    Args:
+        scenario: a scenario name (``"paper"``, ``"quick"``), a path to a scenario file, or
+            a :class:`~decentral.experiments.scenario.Scenario`.
+        controllers: controller specs; None: the scenario's own.
+        conditions: condition names; None: the scenario's own.
+        duration: episode length [s], in (0, 3600]; None: the scenario's.
+        repetitions: episodes per (controller, condition, target), at least 1; None: the
+            scenario's.
+        dynamics: the simulator backend; None: the scenario's.
+
+    Returns:
+        The checked plan: the scenario with the overrides applied, the controller specs,
+        every episode's spec, and the configuration recorded with the results.
+
+    Raises:
+        ConfigError: a bad value, naming what is accepted.
+    """
     scn = load_scenario(scenario)
     if controllers is not None and (
         isinstance(controllers, str) or not isinstance(controllers, (list, tuple))
@@ -233,7 +279,8 @@ def sweep(
     ``backend="ray", address="ray://head:10001"`` runs the episodes on a Ray cluster whose
     nodes need only Python and Ray: decentral, the plug-in modules the controllers name and
     (``ray_pip``, default) their pinned requirements go there through Ray's runtime_env;
-    every episode file is written here as its row arrives (see :func:`~decentral.experiments.sweep.run_sweep`).
+    every episode file is written here as its row arrives (see
+    :func:`~decentral.experiments.sweep.run_sweep`).
 
     Failed episodes do not raise: the list's ``ok`` is False, ``failed`` holds their rows
     (each with its ``reason``), and a warning gives their count.
@@ -249,7 +296,35 @@ def sweep(
 
     Ctrl-C stops the workers and raises a KeyboardInterrupt whose message (and attributes
     ``kept``, ``todo``) give the counts: every finished episode is kept in ``out``, and the
-    same call again runs only the others."""
+    same call again runs only the others.
+
+    Args:
+        scenario: a scenario name, a path to a scenario file, or a
+            :class:`~decentral.experiments.scenario.Scenario`.
+        controllers: controller specs; None: the scenario's own.
+        conditions: condition names; None: the scenario's own.
+        out: the results folder (made if missing; resumed if it holds episodes); None: keep
+            nothing on disk.
+        workers: processes running episodes at once (local backend).
+        progress: called first with the counts (``total``, ``skipped``, ...), then with each
+            row as its episode ends; None: silent.
+        backend: ``"local"`` or ``"ray"``.
+        duration: episode length [s]; None: the scenario's.
+        repetitions: episodes per (controller, condition, target); None: the scenario's.
+        retry_failed: run the failed episodes already in ``out`` again.
+        dynamics: the simulator backend; None: the scenario's.
+        address: the Ray cluster's address (``backend="ray"``); None: ``RAY_ADDRESS``, else
+            a local Ray of ``workers`` CPUs.
+        ray_pip: ship the controllers' pinned requirements to the Ray nodes.
+
+    Returns:
+        One row (a dict: identity, status, metrics) per episode; ``ok`` and ``failed`` on
+        the list tell which failed.
+
+    Raises:
+        ConfigError: a bad argument, before any episode runs.
+        KeyboardInterrupt: on Ctrl-C, with the counts of kept and remaining episodes.
+    """
     plan = plan_sweep(scenario, controllers, conditions, duration, repetitions, dynamics)
     rows = run_sweep(
         plan.specs,

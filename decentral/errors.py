@@ -18,7 +18,15 @@ class ConfigError(DecentralError):
 
 
 class UnknownNameError(ConfigError, KeyError):
-    """A controller, condition, scenario, target or observation set is not known."""
+    """A controller, condition, scenario, target or observation set is not known.
+
+    Its message suggests the closest accepted names (:func:`suggestions`) and lists them all.
+
+    Args:
+        kind: what was looked up (``"controller"``, ``"condition"``, ...).
+        name: the name given.
+        accepted: every name that would have been accepted.
+    """
 
     def __init__(self, kind: str, name: str, accepted: list[str] | tuple[str, ...]) -> None:
         self.kind, self.name, self.accepted = kind, name, list(accepted)
@@ -39,7 +47,16 @@ def suggestions(name: str, accepted: list[str], most: int = 3) -> list[str]:
     """The accepted names closest to ``name``, best first: the shortest it begins (``marl``
     -> ``marl-global``), then the :mod:`difflib` matches as close as the closest one (within
     0.05 of its similarity ratio); none when that is every name. Placeholders
-    (``package.module:Class``, ``x,y,z``) are never suggested; case is ignored."""
+    (``package.module:Class``, ``x,y,z``) are never suggested; case is ignored.
+
+    Args:
+        name: the name given.
+        accepted: the accepted names.
+        most: at most this many suggestions.
+
+    Returns:
+        The suggestions, best first (possibly none).
+    """
     names = [a for a in accepted if a and not any(c in a for c in ":/, ")]
     lowered = {a.lower(): a for a in names}
     key = name.strip().lower()
@@ -85,7 +102,15 @@ def interrupted(kept: int, todo: int) -> KeyboardInterrupt:
     :class:`KeyboardInterrupt` (an unhandled one still ends a script as Ctrl-C does, exit
     status 130: Python does that for this exact type only) whose message, and attributes
     ``kept`` and ``todo``, say how many results are on disk and how many are not; the same
-    call again runs only those."""
+    call again runs only those.
+
+    Args:
+        kept: results finished and on disk.
+        todo: results still to run.
+
+    Returns:
+        The exception, for the caller to raise.
+    """
     exc = KeyboardInterrupt(
         f"interrupted: {kept} kept, {todo} to run; rerun the same command to resume"
     )

@@ -17,6 +17,7 @@ import types
 import typing
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 from sphinx import addnodes
 from sphinx.util.nodes import make_refnode
@@ -138,6 +139,13 @@ def _canonical(name: str, obj: object) -> str:
     raise RuntimeError(f"docs/conf.py: no module of decentral defines decentral.{name}")
 
 
+def _has_docstring(name: str) -> bool:
+    from sphinx.pycode import ModuleAnalyzer
+
+    module, _, attr = name.rpartition(".")
+    return ("", attr) in ModuleAnalyzer.for_module(module).find_attr_docs()
+
+
 def _top_level_table() -> None:
     """Write ``api/toplevel.txt``: ``decentral.__all__`` as autosummary tables that link to
     each name's own module page (documenting a name twice would be a duplicate warning)."""
@@ -159,11 +167,18 @@ def _top_level_table() -> None:
         else:
             group = "Data"
         groups[group].append(_canonical(name, obj))
+    # a constant without a docstring has no entry to link to: it is named with its module
+    plain = [n for n in groups["Data"] if not _has_docstring(n)]
+    groups["Data"] = [n for n in groups["Data"] if n not in plain]
     lines = []
     for title, names in groups.items():
+        if names or (title == "Data" and plain):
+            lines += [f".. rubric:: {title}", ""]
         if names:
-            lines += [f".. rubric:: {title}", "", ".. autosummary::", ""]
-            lines += [f"   ~{n}" for n in names] + [""]
+            lines += [".. autosummary::", ""] + [f"   ~{n}" for n in names] + [""]
+    for name in plain:
+        module, _, attr = name.rpartition(".")
+        lines += [f"* ``{attr}`` (in :mod:`{module}`)"]
     (api / "toplevel.txt").write_text("\n".join(lines), encoding="utf-8")
 
 
@@ -264,28 +279,68 @@ def _public_bases(app, name, obj, options, bases: list) -> None:
     bases[:] = out
 
 
-def _nearest_by_name(app, env, node, contnode):
-    """Resolve a short name (``:class:`ConfigError``` in a module that imports it) to the one
-    documented object of that name, or, among several, to the one nearest the referring
-    module (the longest shared dotted prefix); a tie stays unresolved and warns."""
+def _resolve(app, env, node, contnode):
+    """Resolve what Sphinx's own lookup misses, in this order:
+
+    * a re-exported path (``decentral.faults.conditions.Fault``): the object where it is
+      defined;
+    * a short name (``:class:`ConfigError``` in a module that imports it): the one documented
+      object of that name or, among several, the one nearest the referring module (the
+      longest shared dotted prefix); a tie stays unresolved and warns;
+    * a module's constant that has no docstring (so no entry of its own): its module's page.
+    """
     if node.get("refdomain") != "py":
         return None
     py = env.get_domain("py")
     module = node.get("py:module") or ""
-    found = py.find_obj(env, module, node.get("py:class"), node["reftarget"], node["reftype"], 1)
-    if not found:
-        return None
+    target = node["reftarget"]
 
-    def shared(name: str) -> int:
-        pairs = zip(name.split("."), module.split("."), strict=False)
-        return sum(1 for _ in itertools.takewhile(lambda p: p[0] == p[1], pairs))
+    def link(name: str, entry) -> Any:
+        return make_refnode(
+            app.builder, node["refdoc"], entry.docname, entry.node_id, contnode, name
+        )
 
-    best = max(shared(name) for name, _ in found)
-    nearest = [(name, obj) for name, obj in found if shared(name) == best]
-    if len(nearest) != 1:
+    for name in (target, f"{module}.{target}"):
+        obj = _imported(name)
+        canonical = f"{getattr(obj, '__module__', '')}.{getattr(obj, '__qualname__', '')}"
+        if canonical in py.objects:
+            return link(canonical, py.objects[canonical])
+
+    found = py.find_obj(env, module, node.get("py:class"), target, node["reftype"], 1)
+    if found:
+
+        def shared(name: str) -> int:
+            pairs = zip(name.split("."), module.split("."), strict=False)
+            return sum(1 for _ in itertools.takewhile(lambda p: p[0] == p[1], pairs))
+
+        best = max(shared(name) for name, _ in found)
+        nearest = [(name, obj) for name, obj in found if shared(name) == best]
+        return link(*nearest[0]) if len(nearest) == 1 else None
+
+    if node["reftype"] in ("data", "obj", "const"):
+        for name in (target, f"{module}.{target}"):
+            owner, _, attr = name.rpartition(".")
+            if owner in py.modules and hasattr(sys.modules.get(owner), attr):
+                entry = py.modules[owner]
+                return make_refnode(
+                    app.builder, node["refdoc"], entry.docname, entry.node_id, contnode, name
+                )
+    return None
+
+
+def _imported(name: str) -> Any:
+    """The object a dotted ``decentral`` name points to, or None."""
+    if not name.startswith("decentral."):
         return None
-    name, obj = nearest[0]
-    return make_refnode(app.builder, node["refdoc"], obj.docname, obj.node_id, contnode, name)
+    parts = name.split(".")
+    for i in range(len(parts), 1, -1):
+        obj = sys.modules.get(".".join(parts[:i]))
+        if obj is None:
+            continue
+        for part in parts[i:]:
+            obj = getattr(obj, part, None)
+        return obj
+    return None
 
 
 def _no_foreign_docstrings(app, what, name, obj, options, lines) -> None:
@@ -315,7 +370,7 @@ def _no_foreign_docstrings(app, what, name, obj, options, lines) -> None:
 
 def setup(app) -> None:
     app.connect("autodoc-process-docstring", _no_foreign_docstrings, priority=950)
-    app.connect("missing-reference", _nearest_by_name)
+    app.connect("missing-reference", _resolve)
     app.connect("builder-inited", _modules_as_modules, priority=900)  # after autosummary
     app.connect("autodoc-process-signature", _no_factory_defaults)
     app.connect("autodoc-process-bases", _public_bases)

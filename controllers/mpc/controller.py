@@ -477,7 +477,7 @@ class HeightArmMPC(RecedingHorizonMPC):
 class ArmMPC(HeightArmMPC):
     """The arm agent (local set) that reaches in 3-D.
 
-    A :class:`~decentral.controllers.fdi.hand.HandMotionObserver` estimates the base yaw from the
+    A :class:`~decentral.controllers.fdi.HandMotionObserver` estimates the base yaw from the
     arm's own observations (start pose, no-side-slip dead reckoning, still-base windows) and
     tells whether the base moves the hand. While it does, the arm solves the height problem
     (height tracked, horizontal reach kept where observed); once nobody else moves the hand

@@ -7,13 +7,13 @@
   directly on the QP's stage structure (:mod:`.structured`; mode ``speed_abs``, at most 50
   iterations; casadi's ``hpipm`` plug-in where that cannot be built);
 * ``"rti-osqp"`` -- the same QP solved by OSQP on its sparse KKT system (eps 1e-4, no
-  polishing, one scaling pass; this OSQP build has no time-limit setting), the default before
-  the acceleration limits entered the models, when it was the faster;
+  polishing, one scaling pass; this OSQP build has no time-limit setting); the faster choice on
+  models without acceleration limits;
 * ``"rti-<qp>"`` -- the same with another casadi QP plug-in (``qrqp``, ``piqp``, ...): not
   tuned here, for experiments (see ``docs/mpc.md``);
 * ``"ipopt"`` -- the exact NLP solved to convergence (tol 1e-8), warm started primal and dual;
 * ``"fatrop"`` -- the same NLP with fatrop, which exploits the OCP's stage structure (it stalls
-  on the wheel-budget rows since the limits entered the models: ``docs/mpc.md``).
+  on the wheel-budget rows of the limits: ``docs/mpc.md``).
 
 Options passed by the user (``solver_options``) replace the preset's top-level keys, e.g.
 ``{"osqp": {...}}`` replaces the whole OSQP dictionary.

@@ -17,6 +17,7 @@ class Agent:
 
     @property
     def command_size(self) -> int:
+        """How many numbers one command of this agent holds."""
         return len(self.commands)
 
 
@@ -29,7 +30,14 @@ AGENT_NAMES: tuple[str, ...] = tuple(AGENTS)
 
 
 def command_slices(agents: tuple[str, ...] = AGENT_NAMES) -> dict[str, slice]:
-    """Where each agent's commands sit in one flat command vector (agents in this order)."""
+    """Where each agent's commands sit in one flat command vector (agents in this order).
+
+    Args:
+        agents: the agents, in the order of the vector.
+
+    Returns:
+        Agent -> its slice of the vector.
+    """
     out, start = {}, 0
     for name in agents:
         out[name] = slice(start, start + AGENTS[name].command_size)

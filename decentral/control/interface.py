@@ -33,7 +33,14 @@ from decentral.errors import ConfigError, ControllerError, DecentralError
 
 @dataclass(frozen=True)
 class Task:
-    """What a controller is told at reset: the target and the timing, never the fault."""
+    """What a controller is told at reset: the target and the timing, never the fault.
+
+    Attributes:
+        target: the reach target ``(x, y, z)`` [m] in the world frame.
+        control_dt: the control period [s]: ``act`` is called every ``control_dt``.
+        duration: the episode's length [s].
+        seed: the episode's seed, for a controller with randomness of its own.
+    """
 
     target: np.ndarray
     control_dt: float
@@ -50,18 +57,36 @@ class Controller(abc.ABC):
     observation_set: str = "global"
 
     def reset(self, task: Task) -> None:  # noqa: B027 - optional hook
-        """Start a new episode."""
+        """Start a new episode: clear what the last one left (integrators, warm starts).
+
+        Args:
+            task: the target and the timing of the episode about to run.
+        """
 
     @abc.abstractmethod
     def act(self, obs: Mapping[str, Observation]) -> Mapping[str, np.ndarray]:
-        """Map per-agent observations to per-agent commands."""
+        """Map per-agent observations to per-agent commands, once per control step.
+
+        Args:
+            obs: for every agent in :attr:`agents`, its observation: the signals of
+                :attr:`observation_set` (read-only arrays; copy one before changing it).
+
+        Returns:
+            For every agent in :attr:`agents`, its command: ``(v [m/s], omega [rad/s])``
+            for ``"base"``, seven joint velocities [rad/s] for ``"arm"``. Commands for agents
+            it does not drive are dropped with a warning.
+        """
 
     def status(self) -> Mapping[str, float]:
         """Numbers worth tracing after each step (solver status, fallbacks, ...).
 
         Each is traced per step and summed per episode (``<key>_sum``). Keys ending in
         ``_time`` are wall-clock seconds: they are reported with the episode's timing, apart
-        from the results, which stay bit-identical for a seed."""
+        from the results, which stay bit-identical for a seed.
+
+        Returns:
+            Name -> number; empty (the default) when there is nothing to trace.
+        """
         return {}
 
 
@@ -70,7 +95,18 @@ def controller_label(controller: Any) -> str:
 
 
 class Team:
-    """Controllers that together drive every agent exactly once."""
+    """Controllers that together drive every agent exactly once.
+
+    Args:
+        controllers: objects with an ``agents`` tuple and an ``act()`` method
+            (:class:`Controller` subclasses or duck-typed ones); every agent driven by
+            exactly one of them.
+        name: the team's label in results; None: the controllers' names joined by ``+``.
+
+    Raises:
+        ConfigError: an object that is no controller, an unknown agent, an agent driven
+            twice or by none, or an observation set that does not cover an agent.
+    """
 
     def __init__(self, controllers: Sequence[Any], name: str | None = None) -> None:
         if not controllers:
@@ -120,14 +156,35 @@ class Team:
 
     @property
     def centralized(self) -> bool:
+        """True for one controller driving every agent."""
         return len(self.controllers) == 1
 
     def reset(self, task: Task) -> None:
+        """Reset every controller for a new episode.
+
+        Args:
+            task: the episode's target and timing.
+
+        Raises:
+            ControllerError: a controller's ``reset`` raised.
+        """
         for controller in self.controllers:
             if hasattr(controller, "reset"):
                 self._guard(controller, controller.reset, task)
 
     def act(self, signals: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """One control step: each controller sees its agents' observations and commands them.
+
+        Args:
+            signals: every observable signal by name (the world's ``observed`` signals).
+
+        Returns:
+            Agent -> command, each a finite float array of the agent's command size.
+
+        Raises:
+            ControllerError: a controller raised, or returned a missing, misshaped or
+                non-finite command.
+        """
         commands: dict[str, np.ndarray] = {}
         bind = Observation._bind
         for controller, views in self._members:
@@ -164,6 +221,12 @@ class Team:
         )
 
     def status(self) -> dict[str, float]:
+        """Every controller's :meth:`Controller.status`, merged; in a team of several, each
+        key is prefixed with its controller's name (``ikpi-base.solver_time``).
+
+        Returns:
+            Name -> number.
+        """
         merged: dict[str, float] = {}
         for prefix, controller in self._reporters:
             for key, value in (getattr(controller, "status", dict)() or {}).items():

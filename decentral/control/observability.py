@@ -34,7 +34,17 @@ SIGNALS: dict[str, tuple[int, str]] = {
 
 @dataclass(frozen=True)
 class ObservationSet:
-    """Per agent, the ordered signals it observes."""
+    """Per agent, the ordered signals it observes.
+
+    Attributes:
+        name: what controllers name it by (their ``observation_set``).
+        signals: agent -> the names of the signals it sees
+            (:data:`SIGNALS`), in the order of its flat vector.
+        description: one line for listings.
+
+    Raises:
+        UnknownNameError: an unknown agent or signal.
+    """
 
     name: str
     signals: Mapping[str, tuple[str, ...]]
@@ -49,6 +59,17 @@ class ObservationSet:
                     raise UnknownNameError("signal", signal, list(SIGNALS))
 
     def of(self, agent: str) -> tuple[str, ...]:
+        """The signals ``agent`` sees, in order.
+
+        Args:
+            agent: an agent's name.
+
+        Returns:
+            The signal names.
+
+        Raises:
+            ConfigError: the set says nothing about ``agent``.
+        """
         try:
             return self.signals[agent]
         except KeyError:
@@ -58,15 +79,39 @@ class ObservationSet:
             ) from None
 
     def layout(self, agent: str) -> list[tuple[str, int]]:
-        """``[(signal, size), ...]`` -- the flat vector layout for ``agent``."""
+        """``[(signal, size), ...]`` -- the flat vector layout for ``agent``.
+
+        Args:
+            agent: an agent's name.
+
+        Returns:
+            Each signal with its size, in order.
+        """
         return [(s, SIGNALS[s][0]) for s in self.of(agent)]
 
     def size(self, agent: str) -> int:
+        """The length of ``agent``'s flat observation vector.
+
+        Args:
+            agent: an agent's name.
+
+        Returns:
+            The sum of its signals' sizes.
+        """
         return sum(size for _, size in self.layout(agent))
 
 
 class Observation(Mapping[str, np.ndarray]):
-    """A read-only view of the signals one agent is allowed to see."""
+    """A read-only view of the signals one agent is allowed to see.
+
+    A mapping signal name -> array; reading a signal outside the set is an
+    :class:`~decentral.errors.ObservationError`.
+
+    Args:
+        signals: every signal by name.
+        obs_set: the set that says what ``agent`` sees.
+        agent: the agent this view is for.
+    """
 
     __slots__ = ("_agent", "_allowed", "_set", "_signals")
 
@@ -98,13 +143,15 @@ class Observation(Mapping[str, np.ndarray]):
         return len(self._allowed)
 
     def vector(self) -> np.ndarray:
-        """All allowed signals concatenated in the set's order (for learned policies)."""
+        """All allowed signals concatenated in the set's order (for learned policies).
+
+        Returns:
+            One flat array, laid out as :meth:`ObservationSet.layout` says.
+        """
         return np.concatenate([self._signals[s] for s in self._allowed])
 
 
 _EVERYTHING = ("base_pose", "base_vel", "arm_q", "arm_qd", "ee_pos", "target")
-#: every observation set by name: the built-in ones and those added by
-#: :func:`register_observation_set`
 OBSERVATION_SETS: dict[str, ObservationSet] = {}
 
 

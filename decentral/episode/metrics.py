@@ -141,7 +141,17 @@ def _quantile(values: Iterable[float], q: float) -> float:
 
 def summarize(rows: Sequence[dict], by: Sequence[str] = ("controller", "condition")) -> list[dict]:
     """Group episode rows and report the gap's statistics, rates and degradation (module
-    docstring). Failed episodes are counted, never averaged in."""
+    docstring). Failed episodes are counted, never averaged in.
+
+    Args:
+        rows: episode rows, as :func:`~decentral.api.sweep` returns them or the files of a
+            results folder hold them.
+        by: the row fields that define a group.
+
+    Returns:
+        One dict per group, sorted by its key: the ``by`` fields, the episode and failure
+        counts, and each metric's mean with its 95 % half-width (``METRIC_ci95``).
+    """
     groups: dict[tuple, list[dict]] = {}
     for row in rows:
         groups.setdefault(tuple(row[k] for k in by), []).append(row)

@@ -25,7 +25,18 @@ from decentral.task.optimum import episode_optimum
 
 @dataclass
 class EpisodeResult:
-    """Everything one episode produced. ``status`` is ``"ok"`` or ``"failed"``."""
+    """Everything one episode produced. ``status`` is ``"ok"`` or ``"failed"``.
+
+    Attributes:
+        controller: the team's name.
+        condition: the condition's name.
+        target: the target ``(x, y, z)`` [m].
+        seed: the episode's seed.
+        status: ``"ok"``, or ``"failed"`` when a controller or the simulation failed.
+        reason: why it failed (``""`` when it did not).
+        metrics: the episode's metrics by name (:mod:`decentral.episode.metrics`).
+        initial_arm_q: the arm's start joints [rad] (faults may move them).
+    """
 
     controller: str
     condition: str
@@ -114,10 +125,29 @@ def run_episode(
     """Run one episode. Controller and simulation failures end it early as ``"failed"``
     with the reason; what was traced until then is kept.
 
-    ``step_timeout``: a controller step slower than this [s] fails the episode.
-    ``episode_timeout``: wall-clock watchdog [s] that interrupts a hung controller (needs
-    the main thread of a Unix process; otherwise only ``step_timeout`` applies).
-    ``simulator``: the backend (see :mod:`decentral.simulators`) when no ``world`` is given.
+    Args:
+        team: the controllers, one per agent (:func:`~decentral.registry.build_team`).
+        target: the reach target ``(x, y, z)`` [m] in the world frame.
+        condition: the fault condition, by name or as a
+            :class:`~decentral.faults.conditions.Condition`.
+        seed: seeds the episode's randomness; the same seed gives the same episode.
+        duration: episode length [s], finite and > 0.
+        control_dt: control period [s].
+        success_tol: distance [m] to the target that counts as success.
+        world: a world to reuse (its condition must be ``condition``); None: a new one.
+        step_timeout: a controller step slower than this [s] fails the episode; None: no
+            limit.
+        episode_timeout: wall-clock watchdog [s] that interrupts a hung controller (needs the
+            main thread of a Unix process; otherwise only ``step_timeout`` applies).
+        simulator: the backend (see :mod:`decentral.simulators`) when no ``world`` is given.
+
+    Returns:
+        The episode's metrics, trace, controller statistics and status.
+
+    Raises:
+        ConfigError: a bad target, condition or duration, or a ``world`` running another
+            condition (controller and simulation failures do not raise: they fail the
+            episode).
     """
     target = check_target(target)
     condition = get_condition(condition)

@@ -8,7 +8,7 @@ One control step::
 
 Faults come from the :class:`~decentral.faults.conditions.Condition` (data that says what each fault
 does), limits from :mod:`decentral.robot.limits`, the physics from a
-:class:`~decentral.simulators.base.Simulator` (``"kinematic"`` MuJoCo by default). Every step
+:class:`~decentral.simulators.Simulator` (``"kinematic"`` MuJoCo by default). Every step
 returns one :class:`StepResult`; the runner, training envs and videos read only that.
 """
 
@@ -61,9 +61,21 @@ def _read_only(*signal_dicts: dict[str, np.ndarray]) -> None:
 class World:
     """A simulator of the robot under one condition, behind the one pipeline.
 
-    ``limits`` are the robot's limits and actuator lag (:class:`~decentral.robot.limits.Limits`).
+    ``limits`` are the robot's limits and actuator lag (:class:`~decentral.robot.Limits`).
     A control latency is a condition (``"latency"``, :class:`~decentral.faults.conditions.Latency`),
     so it composes with every fault.
+
+    Args:
+        condition: the fault condition, by name or as a
+            :class:`~decentral.faults.conditions.Condition`.
+        control_dt: the control period [s].
+        simulator: a registered backend's name (``"kinematic"``, ``"wheeled"``) or a
+            :class:`~decentral.simulators.base.Simulator`, whose own period then applies.
+        limits: the robot's velocity and acceleration limits and actuator lag.
+        **simulator_options: passed to the backend's factory.
+
+    Raises:
+        UnknownNameError: an unknown condition or simulator name.
     """
 
     def __init__(
@@ -113,7 +125,17 @@ class World:
         base_pose: np.ndarray | None = None,
         arm_q: np.ndarray | None = None,
     ) -> StepResult:
-        """Start an episode; faults may move the initial state (seeded by ``seed``)."""
+        """Start an episode; faults may move the initial state (seeded by ``seed``).
+
+        Args:
+            target: the target ``(x, y, z)`` [m] in the world frame.
+            seed: seeds the episode's generator (start perturbation, sensor noise).
+            base_pose: the base's start ``(x, y, yaw)``; None: the origin.
+            arm_q: the arm's start joints [rad]; None: home.
+
+        Returns:
+            The first step's signals (observed and true), at rest with zero commands.
+        """
         self.rng = np.random.default_rng(seed)
         state = InitialState(
             np.zeros(3) if base_pose is None else np.asarray(base_pose, dtype=float),
@@ -132,7 +154,19 @@ class World:
         return self._result(true, {agent: _zero_command(agent) for agent in AGENTS})
 
     def step(self, commands: Mapping[str, np.ndarray]) -> StepResult:
-        """Apply one control step of commands and advance the simulator."""
+        """Apply one control step of commands and advance the simulator.
+
+        Args:
+            commands: agent -> command, as the controllers sent them (a missing agent
+                holds still).
+
+        Returns:
+            The signals after the step: what controllers observe (faults applied), the
+            true state, and the commands applied.
+
+        Raises:
+            SimulationError: the simulator became unstable.
+        """
         actuation = self.apply(commands)
         forces = [(f.body, f.external_force(self.time)) for f in self._pushers]
         true = self.simulator.step(actuation, [(b, f) for b, f in forces if f is not None])
@@ -141,7 +175,14 @@ class World:
         return self._result(true, {"base": actuation.base, "arm": actuation.arm})
 
     def apply(self, commands: Mapping[str, np.ndarray]) -> Actuation:
-        """Commands through the faults, the limits and the lag, as the actuators get them."""
+        """Commands through the faults, the limits and the lag, as the actuators get them.
+
+        Args:
+            commands: agent -> command, as the controllers sent them.
+
+        Returns:
+            What reaches the actuators this step.
+        """
         if self._unwarned:
             self._warn_far_clipping(commands)
         for command_filter in self._filters:

@@ -173,6 +173,26 @@ def _unpickled_spec(modules: list[str]) -> EpisodeSpec:
 
 @dataclass(frozen=True)
 class Scenario:
+    """A sweep's recipe: which controllers, under which conditions, reach which targets, how
+    often, and with which seed (read from TOML by :func:`load_scenario`).
+
+    Attributes:
+        name: the scenario's name.
+        description: one line for listings.
+        controllers: controller specs; wildcards as :func:`~decentral.api.resolve_controllers`
+            reads them (``"*"``: every registered whole-robot controller).
+        conditions: condition names.
+        targets: target label -> ``(x, y, z)`` [m].
+        repetitions: episodes per controller, condition and target.
+        jitter: side [m] of the box each repetition's target is moved in (0: none).
+        seed: the seed of the targets' jitter and of every episode's seed.
+        duration: episode length [s].
+        control_dt: control period [s].
+        success_tol: distance [m] to the target that counts as success.
+        dynamics: the simulator backend.
+        source: where it was read from (a file path or ``scenarios/NAME.toml``).
+    """
+
     name: str
     description: str = ""
     controllers: tuple[str, ...] = ("*",)
@@ -198,11 +218,29 @@ class Scenario:
         return tuple(float(v) for v in moved)
 
     def episode_seed(self, label: str, repetition: int) -> int:
+        """The seed of every episode of target ``label``'s repetition ``repetition``: the same
+        for every controller and condition, so they are compared on the same draws.
+
+        Args:
+            label: a target label of :attr:`targets`.
+            repetition: the repetition, from 0.
+
+        Returns:
+            A seed derived from :attr:`seed`, the label and the repetition.
+        """
         return int(
             np.random.SeedSequence([self.seed, _stable(label), repetition]).generate_state(1)[0]
         )
 
     def episodes(self, controllers: list[str] | None = None) -> list[EpisodeSpec]:
+        """Every episode of the scenario.
+
+        Args:
+            controllers: controller specs to run; None: :attr:`controllers`.
+
+        Returns:
+            One spec per controller, condition, target and repetition, in that nesting.
+        """
         names = list(controllers or self.controllers)
         return [
             EpisodeSpec(
@@ -245,7 +283,20 @@ def available_scenarios() -> list[str]:
 
 
 def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
-    """A scenario by registered name or by file path (a Scenario passes through)."""
+    """A scenario by registered name or by file path (a Scenario passes through).
+
+    Args:
+        name_or_path: a shipped scenario's name (``"paper"``, ``"quick"``), a path to a TOML
+            file, or a :class:`Scenario`.
+
+    Returns:
+        The checked scenario.
+
+    Raises:
+        UnknownNameError: neither a shipped name nor a file.
+        ScenarioError: a missing file, or a field that is not valid (naming the file and
+            the field).
+    """
     if isinstance(name_or_path, Scenario):
         return name_or_path
     text = str(name_or_path)

@@ -265,7 +265,7 @@ def _read(table: SweepTable, data: Path) -> tuple[Any, str, dict[str, Any]]:
 def check_table(
     table: SweepTable, sample: int = 1, seed: int = 0, data: Path = DATA_DIR
 ) -> list[str]:
-    """What no longer matches (empty: the table is today's): the table against its
+    """What does not match (empty: the table agrees with today's code): the table against its
     episodes, the recorded inputs against today's, and ``sample`` episodes (drawn with
     ``seed``) run again."""
     import numpy as np

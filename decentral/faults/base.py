@@ -27,12 +27,29 @@ class Fault:
     locked_arm_joints: frozenset[int] = frozenset()
 
     def initial_state(self, state: InitialState, rng: np.random.Generator) -> InitialState:
+        """Where the episode starts under this fault (a perturbed arm, ...).
+
+        Args:
+            state: the nominal start.
+            rng: the episode's generator (seeded), for a random start.
+
+        Returns:
+            The start to use; by default ``state``.
+        """
         return state
 
     def filter_commands(
         self, commands: Mapping[str, np.ndarray], time: float
     ) -> Mapping[str, np.ndarray]:
-        """The commands as this fault lets them through at ``time`` (before the limits)."""
+        """The commands as this fault lets them through at ``time`` (before the limits).
+
+        Args:
+            commands: agent -> command, as the controllers sent them.
+            time: the episode time [s].
+
+        Returns:
+            Agent -> command; by default ``commands`` unchanged.
+        """
         return commands
 
     def command_filter(self, control_dt: float) -> CommandFilter:
@@ -40,29 +57,59 @@ class Fault:
 
         Stateless faults override
         :meth:`filter_commands <decentral.faults.base.Fault.filter_commands>`; a fault with
-        memory (a delay) overrides this and keeps its state in the returned object."""
+        memory (a delay) overrides this and keeps its state in the returned object.
+
+        Args:
+            control_dt: the control period [s] (a delay counts it in steps).
+
+        Returns:
+            The filter; by default :meth:`filter_commands` itself.
+        """
         return self.filter_commands
 
     def observe(self, signals: dict[str, np.ndarray], rng: np.random.Generator) -> None:
         """Replace entries of ``signals`` (what controllers see, not what the metrics see);
-        the arrays are read-only: assign new ones."""
+        the arrays are read-only: assign new ones.
+
+        Args:
+            signals: signal name -> array, changed in place (by default not at all).
+            rng: the episode's generator (seeded), for noise.
+        """
 
     def observe_at(
         self, signals: dict[str, np.ndarray], rng: np.random.Generator, time: float
     ) -> None:
         """:meth:`observe` at ``time`` (what the world calls; a fault with an onset,
-        :class:`~decentral.faults.timed.Windowed`, overrides it)."""
+        :class:`~decentral.faults.timed.Windowed`, overrides it).
+
+        Args:
+            signals: signal name -> array, changed in place.
+            rng: the episode's generator (seeded).
+            time: the episode time [s].
+        """
         self.observe(signals, rng)
 
     def external_force(self, time: float) -> np.ndarray | None:
-        """World-frame force [N] on the :attr:`body` at ``time``, or None."""
+        """The external push of this fault.
+
+        Args:
+            time: the episode time [s].
+
+        Returns:
+            The world-frame force [N] on :attr:`body` at ``time``, or None (the default):
+            no force.
+        """
         return None
 
     def reach(self) -> ReachEffect | None:
         """What this fault leaves reachable given unlimited time (the geometric optimum reads
         it, with ``disabled_agents`` and ``locked_arm_joints``), or None: not declared, the
         optimum is unknown. A fault that overrides no hook changes nothing else; one that
-        does must say (``ReachEffect.unchanged()`` if it only slows or disturbs)."""
+        does must say (``ReachEffect.unchanged()`` if it only slows or disturbs).
+
+        Returns:
+            What stays reachable, or None when that is not declared.
+        """
         kind = type(self)
         hooks = (
             "initial_state", "filter_commands", "command_filter", "observe", "observe_at",

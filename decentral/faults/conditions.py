@@ -249,6 +249,14 @@ class StuckYaw(Fault):
 
 @dataclass(frozen=True)
 class Condition:
+    """A named set of faults an episode runs under; ``a + b`` runs both sets.
+
+    Attributes:
+        name: the name episodes and results use (``"disabled_arm"``, ``"weak_arm(0.5)"``).
+        faults: the faults, applied in this order.
+        description: one line for listings and reports.
+    """
+
     name: str
     faults: tuple[Fault, ...] = ()
     description: str = ""
@@ -299,7 +307,6 @@ class Condition:
         return fingerprint(self.definition())
 
 
-#: every condition by name: the built-in ones and those added by :func:`register_condition`
 CONDITIONS: dict[str, Condition] = {}
 GROUP = "decentral.conditions"
 #: how the argument of :func:`get_condition` may name a condition beyond the listed names
@@ -399,7 +406,22 @@ def _one_condition(text: str) -> Condition:
 
 
 def get_condition(name: str | Condition) -> Condition:
-    """A condition by name (see the module docstring); ``a+b`` composes conditions."""
+    """A condition by name (see the module docstring); ``a+b`` composes conditions.
+
+    Args:
+        name: a registered name, with an optional severity and time window
+            (:data:`~decentral.faults.syntax.FORMS`: ``weak_arm(0.5)@3``), a
+            ``package.module:NAME`` import path, or several of these joined by ``+``; a
+            :class:`Condition` is returned as it is.
+
+    Returns:
+        The condition.
+
+    Raises:
+        UnknownNameError: a name that is none of these, with the accepted ones.
+        ConfigError: a malformed severity or window, or an import path that names no
+            condition.
+    """
     if isinstance(name, Condition):
         return name
     parts = split_terms(str(name))

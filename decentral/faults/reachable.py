@@ -1,6 +1,6 @@
 """What a fault leaves reachable: the declaration the geometric optimum reads.
 
-A fault's :meth:`~decentral.faults.base.Fault.reach` says which degrees of freedom it takes
+A fault's :meth:`~decentral.faults.conditions.Fault.reach` says which degrees of freedom it takes
 away given unlimited time, not how fast the robot gets anywhere. The DOFs are named by
 :data:`DOFS`: the base's planar pose ``base_x``, ``base_y``, ``base_yaw`` and the arm joints
 ``arm_0`` ... ``arm_6`` (0-based like :class:`~decentral.faults.conditions.LockJoint`: ``arm_3``
@@ -120,7 +120,7 @@ def combine(effects: Iterable[ReachEffect]) -> ReachEffect:
 
 
 def of_faults(faults: Iterable[Any]) -> ReachEffect | None:
-    """The combined effect of ``faults`` (:class:`~decentral.faults.base.Fault` objects):
+    """The combined effect of ``faults`` (:class:`~decentral.faults.conditions.Fault` objects):
     each one's ``reach()`` with its ``disabled_agents`` and ``locked_arm_joints``; None if
     one declares nothing."""
     effects = []

@@ -62,14 +62,31 @@ class Simulator(abc.ABC):
 
     @abc.abstractmethod
     def reset(self, initial: InitialState, target: np.ndarray) -> dict[str, np.ndarray]:
-        """Put the robot at ``initial`` at rest, the target marker at ``target``; return
-        the true signals."""
+        """Put the robot at ``initial`` at rest, the target marker at ``target``.
+
+        Args:
+            initial: the base pose and arm joints to start from.
+            target: the target ``(x, y, z)`` [m] in the world frame.
+
+        Returns:
+            The true state as signals (:data:`~decentral.control.observability.SIGNALS`).
+        """
 
     @abc.abstractmethod
     def step(self, actuation: Actuation, forces: Sequence[Force] = ()) -> dict[str, np.ndarray]:
-        """Advance one control period under ``actuation`` (and ``forces`` throughout it);
-        return the true signals. Raise :class:`~decentral.errors.SimulationError` when the
-        state becomes unstable."""
+        """Advance one control period under ``actuation`` (and ``forces`` throughout it).
+
+        Args:
+            actuation: what reaches the actuators this step, after faults and limits.
+            forces: external forces held throughout the step.
+
+        Returns:
+            The true state as signals after the step (and, where the backend measures it,
+            the applied arm torques under :data:`ARM_TORQUE`).
+
+        Raises:
+            SimulationError: the state became unstable.
+        """
 
 
 def physics_substeps(control_dt: float, timestep: float) -> int:

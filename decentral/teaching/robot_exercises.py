@@ -55,7 +55,8 @@ def _disabled_arm_optimum(target: np.ndarray, start: Any) -> float:
 
 def check_disabled_arm_optimum(target: Any, value: float) -> Verdict:
     """Exercise 1: the geometric optimum [m] under ``disabled_arm`` for ``target`` (a
-    label of :data:`decentral.TARGETS <decentral.task.targets.TARGETS>` or a point), from the default start."""
+    label of :data:`decentral.TARGETS <decentral.task.targets.TARGETS>` or a point), from
+    the default start."""
     from decentral.robot import Kinematics
 
     p = _target(target)
