@@ -267,14 +267,15 @@ def _no_factory_defaults(app, what, name, obj, options, signature, return_annota
 
 
 def _public_bases(app, name, obj, options, bases: list) -> None:
-    """Show a private base class as the public classes it derives from."""
+    """Show a private base class as the public classes it derives from; ``object`` goes
+    without saying."""
     out: list = []
     todo = list(bases)
     while todo:
         base = todo.pop(0)
         if getattr(base, "__name__", "").startswith("_"):
             todo[:0] = [b for b in base.__bases__ if b is not object]
-        elif base not in out:
+        elif base not in out and base is not object:
             out.append(base)
     bases[:] = out
 

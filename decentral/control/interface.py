@@ -68,11 +68,12 @@ class Controller(abc.ABC):
         """Map per-agent observations to per-agent commands, once per control step.
 
         Args:
-            obs: for every agent in :attr:`agents`, its observation: the signals of
-                :attr:`observation_set` (read-only arrays; copy one before changing it).
+            obs: for every agent in :attr:`~Controller.agents`, its observation: the signals
+                of :attr:`~Controller.observation_set` (read-only arrays; copy one before
+                changing it).
 
         Returns:
-            For every agent in :attr:`agents`, its command: ``(v [m/s], omega [rad/s])``
+            For every agent in :attr:`~Controller.agents`, its command: ``(v [m/s], omega [rad/s])``
             for ``"base"``, seven joint velocities [rad/s] for ``"arm"``. Commands for agents
             it does not drive are dropped with a warning.
         """

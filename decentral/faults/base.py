@@ -63,7 +63,7 @@ class Fault:
             control_dt: the control period [s] (a delay counts it in steps).
 
         Returns:
-            The filter; by default :meth:`filter_commands` itself.
+            The filter; by default :meth:`~Fault.filter_commands` itself.
         """
         return self.filter_commands
 
@@ -79,7 +79,7 @@ class Fault:
     def observe_at(
         self, signals: dict[str, np.ndarray], rng: np.random.Generator, time: float
     ) -> None:
-        """:meth:`observe` at ``time`` (what the world calls; a fault with an onset,
+        """:meth:`~Fault.observe` at ``time`` (what the world calls; a fault with an onset,
         :class:`~decentral.faults.timed.Windowed`, overrides it).
 
         Args:
@@ -96,7 +96,7 @@ class Fault:
             time: the episode time [s].
 
         Returns:
-            The world-frame force [N] on :attr:`body` at ``time``, or None (the default):
+            The world-frame force [N] on :attr:`~Fault.body` at ``time``, or None (the default):
             no force.
         """
         return None
