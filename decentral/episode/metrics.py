@@ -64,6 +64,21 @@ def episode_metrics(
     success_tol: float = DEFAULT_SUCCESS_TOL,
     divergence_margin: float = DEFAULT_DIVERGENCE_MARGIN,
 ) -> dict[str, float | bool]:
+    """One episode's metrics from its distance trace (the module docstring defines each).
+
+    Args:
+        time: the trace's times [s].
+        distance: the end effector's distance to the target [m] at each time.
+        optimum: the geometric optimum [m] under the episode's faults (NaN: unknown, so the
+            metrics read from it are NaN).
+        success_tol: distance [m] that counts as success.
+        divergence_margin: how far [m] the final gap may exceed the initial one before the
+            episode counts as diverged.
+
+    Returns:
+        Metric name -> value (distances, gaps, times, and the success / optimum /
+        divergence flags).
+    """
     finite = bool(np.all(np.isfinite(distance)))
     known = not math.isnan(optimum)
     final = float(distance[-1]) if finite else math.inf

@@ -35,7 +35,18 @@ def floor_warning(xyz, label: str | None = None) -> bool:
 
 
 def parse_target(text: str) -> tuple[str, np.ndarray]:
-    """``"p1"`` or ``"x,y,z"`` -> ``(label, xyz)``; warns if ``z < 0`` (below the floor)."""
+    """``"p1"`` or ``"x,y,z"`` -> ``(label, xyz)``; warns if ``z < 0`` (below the floor).
+
+    Args:
+        text: a label of :data:`TARGETS` or three comma-separated numbers [m].
+
+    Returns:
+        The label (``text`` itself for numbers) and the position ``(x, y, z)`` [m].
+
+    Raises:
+        UnknownNameError: neither a label nor three numbers.
+        ConfigError: numbers that do not parse or are not finite.
+    """
     text = text.strip()
     if text in TARGETS:
         return text, np.array(TARGETS[text])
