@@ -197,14 +197,23 @@ def _outside_the_package(app, domain, node) -> bool | None:
     head = target.split(".")[0]
     if head == "decentral":
         return True if _in_signature(node) and _unlisted(target) else None
-    if "." not in target:  # a builtin, a typing name, or a module such as ``difflib``
+    if "." not in target:  # a builtin, a typing name, a module such as ``difflib``, or a
+        # name the referring module imports from elsewhere (``Path``)
         known = any(hasattr(m, target) for m in (builtins, typing, types, collections.abc))
-        if known or (node.get("reftype") == "mod" and _importable(target)):
+        here = getattr(sys.modules.get(node.get("py:module") or ""), target, None)
+        typed = inspect.isclass(here) or inspect.isroutine(here) or isinstance(here, ModuleType)
+        imported = typed and not _of_decentral(here)
+        if known or imported or (node.get("reftype") == "mod" and _importable(target)):
             return True
         return None
     if head in _MODULE_ALIASES or _importable(head):
         return True
     return None
+
+
+def _of_decentral(obj: Any) -> bool:
+    module = obj.__name__ if isinstance(obj, ModuleType) else getattr(obj, "__module__", None)
+    return isinstance(module, str) and module.split(".")[0] == "decentral"
 
 
 def _in_signature(node) -> bool:
@@ -334,7 +343,7 @@ def _imported(name: str) -> Any:
     if not name.startswith("decentral."):
         return None
     parts = name.split(".")
-    for i in range(len(parts), 1, -1):
+    for i in range(len(parts), 0, -1):
         obj = sys.modules.get(".".join(parts[:i]))
         if obj is None:
             continue

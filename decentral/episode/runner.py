@@ -126,7 +126,7 @@ def run_episode(
     with the reason; what was traced until then is kept.
 
     Args:
-        team: the controllers, one per agent (:func:`~decentral.registry.build_team`).
+        team: the controllers, one per agent (:func:`build_team` makes one from a spec).
         target: the reach target ``(x, y, z)`` [m] in the world frame.
         condition: the fault condition, by name or as a
             :class:`~decentral.faults.conditions.Condition`.
