@@ -11,6 +11,8 @@ import importlib.util
 import inspect
 import itertools
 import os
+import pkgutil
+import re
 import shutil
 import sys
 import types
@@ -54,7 +56,6 @@ extensions = [
 # .rst: the module pages autosummary writes under api/ (it writes reStructuredText only)
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb"}  # .rst first: autosummary picks it
 exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints", "README.md"]
-templates_path = ["_templates"]
 
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
 myst_heading_anchors = 3
@@ -68,9 +69,9 @@ nb_merge_streams = True
 nb_render_markdown_format = "myst"  # Markdown outputs (tables) are parsed as MyST
 nb_kernel_rgx_aliases = {".*": "python3"}
 
-# API reference (api.md): one page per module, generated afresh at every build.
-autosummary_generate = True
-autosummary_ignore_module_all = True
+# API reference (api.md): one page per module, written afresh at every build by
+# _write_api_pages (below), outside the toctree so the site's navigation stays small.
+autosummary_generate = False
 autodoc_default_options = {
     "members": True,
     "undoc-members": True,  # a constant or a field without a docstring is still a link target
@@ -182,7 +183,50 @@ def _top_level_table() -> None:
     (api / "toplevel.txt").write_text("\n".join(lines), encoding="utf-8")
 
 
+def _listed_modules() -> list[str]:
+    """The modules api.md lists in its autosummary tables, then every public submodule of
+    each package among them."""
+    text = (ROOT / "docs" / "api.md").read_text(encoding="utf-8")
+    names: list[str] = []
+    for block in re.findall(r"\.\. autosummary::\n((?:   .*\n|\n)*)", text):
+        names += [ln.strip() for ln in block.splitlines() if ln.strip().startswith("decentral.")]
+    out: list[str] = []
+    todo = list(names)
+    while todo:
+        name = todo.pop(0)
+        if name in out:
+            continue
+        out.append(name)
+        module = importlib.import_module(name)
+        subs = [
+            f"{name}.{info.name}"
+            for info in pkgutil.iter_modules(getattr(module, "__path__", []))
+            if not info.name.startswith("_")
+        ]
+        todo[:0] = subs
+    return out
+
+
+def _write_api_pages() -> None:
+    """One page per module under ``api/`` (not in the toctree: api.md's tables and each
+    package's list of modules link to them)."""
+    api = ROOT / "docs" / "api"
+    for module in _listed_modules():
+        subs = [
+            f"{module}.{info.name}"
+            for info in pkgutil.iter_modules(getattr(sys.modules[module], "__path__", []))
+            if not info.name.startswith("_")
+        ]
+        title = module.replace("_", r"\_")
+        lines = [":orphan:", "", title, "=" * len(title), "", f".. automodule:: {module}", ""]
+        if subs:
+            lines += [".. rubric:: Modules", "", ".. autosummary::", ""]
+            lines += [f"   {sub.rpartition('.')[2]}" for sub in subs] + [""]  # relative
+        (api / f"{module}.rst").write_text("\n".join(lines), encoding="utf-8")
+
+
 _top_level_table()
+_write_api_pages()
 
 # abbreviations the code's type hints use for modules imported under another name
 _MODULE_ALIASES = {"np", "npt", "pd", "nn", "th"}
@@ -253,18 +297,6 @@ def _keep_prose(app, what, name, obj, options, lines) -> None:
 def _restore_prose(app, what, name, obj, options, lines) -> None:
     if what in _PROSE and name in _kept:
         lines[:] = _kept.pop(name)
-
-
-def _modules_as_modules(app) -> None:
-    """Rewrite a generated page that autosummary took for a function: a package that re-exports
-    a function under its module's name (``decentral.robot.pinocchio_model``) hides the module
-    behind the function when looked up by attribute."""
-    for page in (ROOT / "docs" / "api").glob("*.rst"):
-        text = page.read_text(encoding="utf-8")
-        if ".. automodule::" in text or not isinstance(sys.modules.get(page.stem), ModuleType):
-            continue
-        title = page.stem.replace("_", r"\_")
-        page.write_text(f"{title}\n{'=' * len(title)}\n\n.. automodule:: {page.stem}\n")
 
 
 def _no_factory_defaults(app, what, name, obj, options, signature, return_annotation):
@@ -381,7 +413,6 @@ def _no_foreign_docstrings(app, what, name, obj, options, lines) -> None:
 def setup(app) -> None:
     app.connect("autodoc-process-docstring", _no_foreign_docstrings, priority=950)
     app.connect("missing-reference", _resolve)
-    app.connect("builder-inited", _modules_as_modules, priority=900)  # after autosummary
     app.connect("autodoc-process-signature", _no_factory_defaults)
     app.connect("autodoc-process-bases", _public_bases)
     app.connect("warn-missing-reference", _outside_the_package)

@@ -44,11 +44,11 @@ def _conf_value(name: str):
 
 
 def _autosummary_entries(text: str) -> list[str]:
-    """The modules of the page's recursive autosummary blocks."""
+    """The modules of the page's autosummary tables (docs/conf.py writes a page for each,
+    and for every submodule of a package among them)."""
     names = []
     for block in re.findall(r"\.\. autosummary::\n((?:   .*\n|\n)*)", text):
-        if ":recursive:" in block or ":toctree:" in block:
-            names += [ln.strip() for ln in block.splitlines() if ln.strip().startswith("decentral")]
+        names += [ln.strip() for ln in block.splitlines() if ln.strip().startswith("decentral")]
     return names
 
 
@@ -68,7 +68,8 @@ def test_sphinx_renders_google_docstrings_and_checks_references():
         assert ext in extensions
     assert _conf_value("nitpicky") is True
     assert _conf_value("napoleon_google_docstring") is True
-    assert (ROOT / "docs" / "_templates" / "autosummary" / "module.rst").is_file()
+    conf = (ROOT / "docs" / "conf.py").read_text()
+    assert "_write_api_pages()" in conf  # one page per module, submodules included
 
 
 @pytest.mark.parametrize(
