@@ -119,3 +119,23 @@ def test_module_and_class_docstrings_say_what_is_not_what_was():
                 if HISTORY.search(doc):
                     offences.append(f"{Path(file).relative_to(ROOT)}:{getattr(node, 'name', '')}")
     assert not offences, f"history in docstrings (it belongs in git): {offences}"
+
+
+def test_the_architecture_page_names_the_rooms_and_where_to_add_each_thing():
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    for room in ("robot", "control", "task", "faults", "simulators", "episode", "experiments"):
+        assert f"{room}/" in text, f"docs/architecture.md does not name decentral/{room}/"
+    assert "## Which room imports which" in text
+    table = text.split("## Where to add", 1)[1].split("\n## ", 1)[0]
+    for thing in (
+        "a **fault**",
+        "a **controller family**",
+        "an **observation set**",
+        "a **metric**",
+        "a **simulator backend**",
+        "a **backend for jobs**",
+        "a **shipped result**",
+        "a **CLI command**",
+        "a **benchmark**",
+    ):
+        assert thing in table, f"docs/architecture.md's table has no row for {thing}"
