@@ -128,7 +128,7 @@ class RecedingHorizonMPC(Controller):
         built once per process for each :meth:`problem_key` and copied for every instance."""
 
     def problem_key(self, options: SolverOptions) -> tuple | None:
-        """What :meth:`_define` and the transcription depend on: the class, the weights,
+        """What ``_define`` and the transcription depend on: the class, the weights,
         the horizon and step, the solver options and where compiled code comes from (None:
         build this instance's OCP anew). A subclass whose OCP reads anything else adds it."""
         from decentral.controllers.mpc import compiled, solvers

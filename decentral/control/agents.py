@@ -17,17 +17,27 @@ class Agent:
 
     @property
     def command_size(self) -> int:
+        """How many numbers one command of this agent holds."""
         return len(self.commands)
 
 
 BASE = Agent("base", spec.BASE_JOINTS, ("v", "omega"))
 ARM = Agent("arm", spec.ARM_JOINTS, tuple(f"qdot{i}" for i in range(1, 8)))
+#: the agents by name: ``base`` (the Husky) and ``arm`` (the Panda)
 AGENTS: dict[str, Agent] = {agent.name: agent for agent in (BASE, ARM)}
+#: the agents' names, in the order of the flat command vector
 AGENT_NAMES: tuple[str, ...] = tuple(AGENTS)
 
 
 def command_slices(agents: tuple[str, ...] = AGENT_NAMES) -> dict[str, slice]:
-    """Where each agent's commands sit in one flat command vector (agents in this order)."""
+    """Where each agent's commands sit in one flat command vector (agents in this order).
+
+    Args:
+        agents: the agents, in the order of the vector.
+
+    Returns:
+        Agent -> its slice of the vector.
+    """
     out, start = {}, 0
     for name in agents:
         out[name] = slice(start, start + AGENTS[name].command_size)

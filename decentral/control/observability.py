@@ -22,7 +22,7 @@ from decentral.control.agents import AGENT_NAMES
 from decentral.errors import ConfigError, ObservationError, UnknownNameError
 from decentral.registry import Registry
 
-# signal name -> (size, meaning)
+#: every signal an observation may hold: name -> (size, meaning)
 SIGNALS: dict[str, tuple[int, str]] = {
     "base_pose": (3, "base x, y [m] and yaw [rad] in the world frame"),
     "base_vel": (2, "base forward velocity [m/s] and yaw rate [rad/s]"),
@@ -35,7 +35,17 @@ SIGNALS: dict[str, tuple[int, str]] = {
 
 @dataclass(frozen=True)
 class ObservationSet:
-    """Per agent, the ordered signals it observes."""
+    """Per agent, the ordered signals it observes.
+
+    Attributes:
+        name: what controllers name it by (their ``observation_set``).
+        signals: agent -> the names of the signals it sees
+            (:data:`SIGNALS`), in the order of its flat vector.
+        description: one line for listings.
+
+    Raises:
+        UnknownNameError: an unknown agent or signal.
+    """
 
     name: str
     signals: Mapping[str, tuple[str, ...]]
@@ -50,6 +60,17 @@ class ObservationSet:
                     raise UnknownNameError("signal", signal, list(SIGNALS))
 
     def of(self, agent: str) -> tuple[str, ...]:
+        """The signals ``agent`` sees, in order.
+
+        Args:
+            agent: an agent's name.
+
+        Returns:
+            The signal names.
+
+        Raises:
+            ConfigError: the set says nothing about ``agent``.
+        """
         try:
             return self.signals[agent]
         except KeyError:
@@ -59,15 +80,39 @@ class ObservationSet:
             ) from None
 
     def layout(self, agent: str) -> list[tuple[str, int]]:
-        """``[(signal, size), ...]`` -- the flat vector layout for ``agent``."""
+        """``[(signal, size), ...]`` -- the flat vector layout for ``agent``.
+
+        Args:
+            agent: an agent's name.
+
+        Returns:
+            Each signal with its size, in order.
+        """
         return [(s, SIGNALS[s][0]) for s in self.of(agent)]
 
     def size(self, agent: str) -> int:
+        """The length of ``agent``'s flat observation vector.
+
+        Args:
+            agent: an agent's name.
+
+        Returns:
+            The sum of its signals' sizes.
+        """
         return sum(size for _, size in self.layout(agent))
 
 
 class Observation(Mapping[str, np.ndarray]):
-    """A read-only view of the signals one agent is allowed to see."""
+    """A read-only view of the signals one agent is allowed to see.
+
+    A mapping signal name -> array; reading a signal outside the set is an
+    :class:`~decentral.errors.ObservationError`.
+
+    Args:
+        signals: every signal by name.
+        obs_set: the set that says what ``agent`` sees.
+        agent: the agent this view is for.
+    """
 
     __slots__ = ("_agent", "_allowed", "_set", "_signals")
 
@@ -99,7 +144,11 @@ class Observation(Mapping[str, np.ndarray]):
         return len(self._allowed)
 
     def vector(self) -> np.ndarray:
-        """All allowed signals concatenated in the set's order (for learned policies)."""
+        """All allowed signals concatenated in the set's order (for learned policies).
+
+        Returns:
+            One flat array, laid out as :meth:`ObservationSet.layout` says.
+        """
         return np.concatenate([self._signals[s] for s in self._allowed])
 
 

@@ -38,6 +38,7 @@ from scipy import stats
 
 from decentral.task.reach import OPTIMUM_TOL, SUCCESS_TOL
 
+#: how close [m] the end effector must come to the target for an episode to succeed
 DEFAULT_SUCCESS_TOL = SUCCESS_TOL  # m
 DEFAULT_DIVERGENCE_MARGIN = 0.10  # m
 #: the episode metrics read from the optimum: NaN when it is unknown
@@ -63,6 +64,21 @@ def episode_metrics(
     success_tol: float = DEFAULT_SUCCESS_TOL,
     divergence_margin: float = DEFAULT_DIVERGENCE_MARGIN,
 ) -> dict[str, float | bool]:
+    """One episode's metrics from its distance trace (the module docstring defines each).
+
+    Args:
+        time: the trace's times [s].
+        distance: the end effector's distance to the target [m] at each time.
+        optimum: the geometric optimum [m] under the episode's faults (NaN: unknown, so the
+            metrics read from it are NaN).
+        success_tol: distance [m] that counts as success.
+        divergence_margin: how far [m] the final gap may exceed the initial one before the
+            episode counts as diverged.
+
+    Returns:
+        Metric name -> value (distances, gaps, times, and the success / optimum /
+        divergence flags).
+    """
     finite = bool(np.all(np.isfinite(distance)))
     known = not math.isnan(optimum)
     final = float(distance[-1]) if finite else math.inf
@@ -140,7 +156,17 @@ def _quantile(values: Iterable[float], q: float) -> float:
 
 def summarize(rows: Sequence[dict], by: Sequence[str] = ("controller", "condition")) -> list[dict]:
     """Group episode rows and report the gap's statistics, rates and degradation (module
-    docstring). Failed episodes are counted, never averaged in."""
+    docstring). Failed episodes are counted, never averaged in.
+
+    Args:
+        rows: episode rows, as :func:`~decentral.api.sweep` returns them or the files of a
+            results folder hold them.
+        by: the row fields that define a group.
+
+    Returns:
+        One dict per group, sorted by its key: the ``by`` fields, the episode and failure
+        counts, and each metric's mean with its 95 % half-width (``METRIC_ci95``).
+    """
     groups: dict[tuple, list[dict]] = {}
     for row in rows:
         groups.setdefault(tuple(row[k] for k in by), []).append(row)

@@ -247,6 +247,14 @@ class StuckYaw(Fault):
 
 @dataclass(frozen=True)
 class Condition:
+    """A named set of faults an episode runs under; ``a + b`` runs both sets.
+
+    Attributes:
+        name: the name episodes and results use (``"disabled_arm"``, ``"weak_arm(0.5)"``).
+        faults: the faults, applied in this order.
+        description: one line for listings and reports.
+    """
+
     name: str
     faults: tuple[Fault, ...] = ()
     description: str = ""
@@ -382,7 +390,22 @@ def _one_condition(text: str) -> Condition:
 
 
 def get_condition(name: str | Condition) -> Condition:
-    """A condition by name (see the module docstring); ``a+b`` composes conditions."""
+    """A condition by name (see the module docstring); ``a+b`` composes conditions.
+
+    Args:
+        name: a registered name, with an optional severity and time window
+            (:data:`~decentral.faults.syntax.FORMS`: ``weak_arm(0.5)@3``), a
+            ``package.module:NAME`` import path, or several of these joined by ``+``; a
+            :class:`Condition` is returned as it is.
+
+    Returns:
+        The condition.
+
+    Raises:
+        UnknownNameError: a name that is none of these, with the accepted ones.
+        ConfigError: a malformed severity or window, or an import path that names no
+            condition.
+    """
     if isinstance(name, Condition):
         return name
     parts = split_terms(str(name))
