@@ -1,5 +1,5 @@
-"""``decentral bench observability``: the study's command, added through the entry-point group
-``decentral.cli`` (``observability = "decentral.studies.observability.cli:register"``).
+"""``decentral bench observability``: the study's command, a ``decentral.benchmarks`` entry
+point (``observability = "decentral.studies.observability.cli:observability"``).
 
 The command trains every observation setting of a task over seeds (or resumes), prints the
 final-performance table and writes curves (CSV, PNG) and provenance to ``OUT/TASK/``; the
@@ -13,8 +13,6 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
-
-from decentral.errors import ConfigError
 
 console = Console()
 
@@ -64,16 +62,3 @@ def observability(
     if result["failed"] and not result["rows"]:
         say(f"decentral: error: all {len(result['failed'])} runs failed; reasons above")
         raise typer.Exit(1)
-
-
-def register(app: typer.Typer) -> None:
-    """Add ``observability`` to the ``bench`` group of the ``decentral`` command.
-
-    Args:
-        app: the root ``decentral`` app, which holds the ``bench`` group.
-    """
-    for group in app.registered_groups:
-        if group.name == "bench" and group.typer_instance is not None:
-            group.typer_instance.command("observability")(observability)
-            return
-    raise ConfigError("the decentral app has no 'bench' group to add 'observability' to")

@@ -180,9 +180,9 @@ def classical_ladder(
     rung's set (they read only the signals they need, so a rung that has those gives the
     same numbers; one that lacks one fails every episode, reported as not applicable)."""
     from decentral.control.interface import Team
+    from decentral.control.specs import build_team
     from decentral.episode.runner import run_episode
     from decentral.learned.policy.evaluate import eval_targets, evaluate
-    from decentral.control.specs import build_team
 
     chosen = eval_targets(random_targets=targets - 3, seed=1)
     rows = []

@@ -7,8 +7,6 @@ from importlib.metadata import distribution, entry_points
 from pathlib import Path
 
 import pytest
-import typer
-from typer.testing import CliRunner
 
 from decentral.experiments.backends.ray import _pins
 
@@ -43,32 +41,18 @@ def test_ray_nodes_get_the_study_packages_pinned_under_either_name(extra):
 
 def test_the_entry_points_name_the_study_not_learned():
     cli = {ep.name: ep.value for ep in entry_points(group="decentral.cli")}
+    bench = {ep.name: ep.value for ep in entry_points(group="decentral.benchmarks")}
     shipped = {ep.name: ep.value for ep in entry_points(group="decentral.shipped")}
-    assert cli["observability"] == "decentral.studies.observability.cli:register"
-    assert cli["train"] == "decentral.learned.cli:register"
+    assert bench["observability"] == "decentral.studies.observability.cli:observability"
+    assert cli == {"train": "decentral.learned.cli:register", "grade": cli["grade"]}
     assert shipped["observability"] == "decentral.studies.observability.shipped:shipped_results"
 
 
-def test_register_adds_the_command_to_bench_and_train_adds_none():
-    from decentral.learned.cli import register as learned_register
-    from decentral.studies.observability.cli import register
+def test_the_study_is_a_bench_command(monkeypatch, capsys):
+    from cli_helpers import run_cli
 
-    root, bench = typer.Typer(), typer.Typer()
-    root.add_typer(bench, name="bench")
-    learned_register(root)
-    assert not bench.registered_commands
-    register(root)
-    assert [c.name for c in bench.registered_commands] == ["observability"]
-    done = CliRunner().invoke(root, ["bench", "observability", "--help"])
-    assert done.exit_code == 0 and "How much must each agent see?" in done.output
-
-
-def test_register_without_a_bench_group_says_so():
-    from decentral.errors import ConfigError
-    from decentral.studies.observability.cli import register
-
-    with pytest.raises(ConfigError, match="no 'bench' group"):
-        register(typer.Typer())
+    code, out, _ = run_cli(monkeypatch, capsys, "bench", "observability", "--help")
+    assert code == 0 and "How much must each agent see?" in out
 
 
 def test_the_shipped_results_are_one_per_task():
