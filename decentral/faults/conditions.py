@@ -1,17 +1,11 @@
 """Fault injection as data: a condition is a named tuple of composable faults.
 
-Each fault declares what it does, and everything that needs to know reads the declaration:
-the pipeline (:class:`decentral.episode.world.World`), the batched training model and the geometric
+Each fault declares what it does -- the hooks and declarations of
+:class:`~decentral.faults.base.Fault`: agents dropped, joints locked, the start moved,
+commands filtered, signals corrupted, bodies pushed, what stays reachable -- and everything
+that needs to know reads the declaration: the pipeline
+(:class:`decentral.episode.world.World`), the batched training model and the geometric
 optimum (:mod:`decentral.task.optimum`).
-
-* ``disabled_agents`` -- agents whose commands are dropped (they hold still);
-* ``locked_arm_joints`` -- arm joints frozen at their start angle;
-* ``initial_state`` -- moves the start (seeded);
-* ``filter_commands`` -- alters the commands before the limits (scale, delay, ...);
-* ``observe`` -- corrupts the signals controllers see (never the true state);
-* ``external_force`` -- pushes a body;
-* ``reach`` -- what the fault leaves reachable given unlimited time
-  (:class:`~decentral.faults.reachable.ReachEffect`), or None: the optimum is unknown.
 
 A condition is named by
 
