@@ -328,7 +328,8 @@ def _resolve(app, env, node, contnode):
       defined;
     * a short name (``:class:`ConfigError``` in a module that imports it): the one documented
       object of that name or, among several, the one nearest the referring module (the
-      longest shared dotted prefix); a tie stays unresolved and warns;
+      longest shared dotted prefix, then the longest shared name); a tie stays unresolved
+      and warns;
     * a module's constant that has no docstring (so no entry of its own): its module's page.
     """
     if node.get("refdomain") != "py":
@@ -351,9 +352,14 @@ def _resolve(app, env, node, contnode):
     found = py.find_obj(env, module, node.get("py:class"), target, node["reftype"], 1)
     if found:
 
-        def shared(name: str) -> int:
+        def shared(name: str) -> tuple[int, int]:
+            """Dotted parts in common with the referring module, then characters (a sibling
+            ``pursuit`` is nearer to ``pursuit_twin`` than ``simple_spread`` is)."""
             pairs = zip(name.split("."), module.split("."), strict=False)
-            return sum(1 for _ in itertools.takewhile(lambda p: p[0] == p[1], pairs))
+            parts = sum(1 for _ in itertools.takewhile(lambda p: p[0] == p[1], pairs))
+            same = itertools.takewhile(lambda c: c[0] == c[1], zip(name, module, strict=False))
+            chars = sum(1 for _ in same)
+            return parts, chars
 
         best = max(shared(name) for name, _ in found)
         nearest = [(name, obj) for name, obj in found if shared(name) == best]
