@@ -125,8 +125,16 @@ def resolve_controllers(names: list[str] | tuple[str, ...]) -> list[str]:
     composed pair; single-agent parts like ``ikpi-base`` and teaching variants or
     ablations (:func:`decentral.control.specs.variant_of`) are left out (what a controller
     drives is what it declares: see :func:`decentral.control.specs.declared_agents`).
-    ``"NAME@*"``: ``NAME@K`` for every run ``K`` it declares (:func:`decentral.control.specs.runs`,
-    e.g. every shipped seed). ``"*@*"``: what ``"*"`` gives, each as all its runs."""
+    ``"NAME@*"``: ``NAME@K`` for every run ``K`` it declares
+    (:func:`decentral.control.specs.runs`, e.g. every shipped seed). ``"*@*"``: what ``"*"``
+    gives, each as all its runs.
+
+    Args:
+        names: controller specs, wildcards among them.
+
+    Returns:
+        The specs with every wildcard expanded, each once, in the order given.
+    """
     out: list[str] = []
 
     def add(items: Iterable[str]) -> None:
@@ -377,7 +385,17 @@ def load_results(out: str | Path) -> Any:
     """The episodes of a results folder as a :class:`pandas.DataFrame`: one row per episode
     (key, controller, condition, target_label, target_x/y/z, repetition, seed, duration,
     control_dt, success_tol, status, reason), every metric and controller statistic a
-    column."""
+    column.
+
+    Args:
+        out: a results folder (``decentral sweep --out``, ``dc.sweep(out=...)``).
+
+    Returns:
+        A :class:`pandas.DataFrame`, one row per episode.
+
+    Raises:
+        ConfigError: ``out`` is not a results folder.
+    """
     return load_frame(check_results(out))
 
 

@@ -285,7 +285,20 @@ def split_controllers(values: str | Iterable[str] | None) -> list[str] | None:
 
 
 def build_team(spec: str, **params: Any) -> Team:
-    """A ready-to-run team from a controller spec (see the module docstring)."""
+    """A ready-to-run team from a controller spec (see the module docstring).
+
+    Args:
+        spec: a registered name (``ikpi-centralized``, ``sarl@3``), ``module:Class``, or a
+            per-agent mix ``base=A,arm=B``.
+        **params: keyword arguments for the controllers' constructors.
+
+    Returns:
+        The :class:`~decentral.control.interface.Team` driving every agent once.
+
+    Raises:
+        ConfigError: an empty or malformed spec, or a mix where a part drives no such agent.
+        UnknownNameError: a name no registry and no import path knows.
+    """
     spec = spec.strip()
     if not spec:
         raise ConfigError("empty controller spec; give a name, module:Class or base=...,arm=...")

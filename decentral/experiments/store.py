@@ -1,16 +1,17 @@
 """Where job records live, and the one rule by which long work resumes.
 
 A :class:`ResultStore` is a folder and a :class:`Layout`: how a job's record is read from
-and written to that folder. Every kind of job resumes by the same rule (:meth:`ResultStore.split`):
+and written to that folder. Every kind of job resumes by the same rule
+(:meth:`ResultStore.split`):
 
     a job is kept, not run again, iff its record is on disk and either its status is
     ``ok`` or failed records are kept (``retry_failed`` False).
 
 Records are written by the driver only, atomically, as each job ends (a record on disk is
-whole). The layouts read what earlier versions wrote:
+whole). Each kind of job has its layout, the folder format its results have on disk:
 
 * episodes (:class:`EpisodeLayout`): ``episodes/<key>.json`` and ``timing/<key>.json``
-  (:mod:`decentral.experiments.results`), byte for byte as before;
+  (:mod:`decentral.experiments.results`);
 * training seeds: ``<algo>/seed<N>/`` with ``DONE`` (:mod:`decentral.learned.algorithms.seeds`);
 * observability runs: ``<setting>/seed<N>/`` with ``summary.json``, or ``FAILED``
   (:mod:`decentral.studies.observability.run`).
