@@ -12,7 +12,8 @@ overrides) and three files beside each other under ``docs/data``:
   time, and a fingerprint of the inputs that decide the numbers (the sweeps' configurations,
   targets and condition definitions).
 
-:func:`check_table` is what ``tests/core/experiments/test_shipped.py`` runs: the table must be exactly what
+:func:`check_table` is what ``tests/core/experiments/test_shipped.py`` runs: the table must
+be exactly what
 its episodes give (a hand edit fails), the recorded fingerprint must match today's inputs,
 and a seeded sample of episodes, run again now, must give the recorded numbers. Plug-ins add
 their own shipped results (checkpoints, study runs) through the ``decentral.shipped`` entry
