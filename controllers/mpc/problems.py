@@ -57,7 +57,8 @@ from decentral.robot.unicycle import unicycle_step
 JOINT_MARGIN = 1e-3  # rad inside the URDF range, so the servo reference never saturates
 #: the arm's shoulder (joint 2 axis on joint 1 axis) in the base frame [m], and the hand's
 #: largest distance from it [m]: the hand reaches a ball of that radius around the shoulder
-#: (``tests/controllers/test_mpc.py`` checks both against the model and :mod:`decentral.task.optimum`)
+#: (``tests/controllers/test_mpc.py`` checks both against the model and
+#: :mod:`decentral.task.optimum`)
 SHOULDER = np.array([0.389, 0.0, 0.7291])
 REACH = 0.9474
 

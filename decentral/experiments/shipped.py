@@ -13,9 +13,8 @@ overrides) and three files beside each other under ``docs/data``:
   targets and condition definitions).
 
 :func:`check_table` is what ``tests/core/experiments/test_shipped.py`` runs: the table must
-be exactly what
-its episodes give (a hand edit fails), the recorded fingerprint must match today's inputs,
-and a seeded sample of episodes, run again now, must give the recorded numbers. Plug-ins add
+be exactly what its episodes give (a hand edit fails), the recorded fingerprint must match
+today's inputs, and a seeded sample of episodes, run again now, must give the recorded numbers. Plug-ins add
 their own shipped results (checkpoints, study runs) through the ``decentral.shipped`` entry
 points: each a :class:`Shipped` with its own ``check``.
 """

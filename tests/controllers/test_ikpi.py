@@ -144,7 +144,8 @@ def test_the_arm_estimates_the_base_yaw_from_its_own_observations():
 
 
 # the geometric optimum of (0, 0, 2.5) in nominal: 2.5 m above the floor is 0.8235 m above the
-# highest point the hand reaches (tests/controllers/test_mpc.py checks it against decentral.task.optimum,
+# highest point the hand reaches (tests/controllers/test_mpc.py checks it against
+# decentral.task.optimum,
 # which takes seconds for an unreachable target: the episodes here skip it)
 HIGH, HIGH_OPTIMUM = [0.0, 0.0, 2.5], 0.8235
 
