@@ -14,9 +14,9 @@ overrides) and three files beside each other under ``docs/data``:
 
 :func:`check_table` is what ``tests/core/experiments/test_shipped.py`` runs: the table must
 be exactly what its episodes give (a hand edit fails), the recorded fingerprint must match
-today's inputs, and a seeded sample of episodes, run again now, must give the recorded numbers. Plug-ins add
-their own shipped results (checkpoints, study runs) through the ``decentral.shipped`` entry
-points: each a :class:`Shipped` with its own ``check``.
+today's inputs, and a seeded sample of episodes, run again now, must give the recorded
+numbers. Plug-ins add their own shipped results (checkpoints, study runs) through the
+``decentral.shipped`` entry points: each a :class:`Shipped` with its own ``check``.
 """
 
 from __future__ import annotations
