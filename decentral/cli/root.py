@@ -33,7 +33,9 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import inspect
 import json
+import re
 import signal
 import sys
 import warnings
@@ -42,6 +44,7 @@ from typing import Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from decentral.errors import ConfigError, DecentralError, interrupted
 from decentral.registry import BENCHMARK_GROUP, CLI_GROUP, Registry, one_line
@@ -117,7 +120,12 @@ def load_plugins(root: typer.Typer = app, bench: typer.Typer = bench_app) -> Non
             function = BENCHMARKS.get(name)
             if not callable(function):
                 raise TypeError(f"{BENCHMARKS.entry_point(name).value} is not a function")
-            bench.command(name)(_benchmark_command(function))
+            doc = inspect.getdoc(function) or ""
+            lead = re.split(r"\n\s*\n|\n(?=(?:Args|Returns|Raises):)", doc, maxsplit=1)[0]
+            summary = " ".join(lead.split())  # its first paragraph, before any Args section
+            bench.command(name, help=escape(doc), short_help=escape(summary))(
+                _benchmark_command(function)
+            )
             taken.add(name)
         except Exception as exc:
             _warn(BENCHMARKS, name, exc)

@@ -48,3 +48,8 @@ def test_ray_cluster_line_names_both_times_and_the_ratio(monkeypatch):
 
     assert "ray_niceness" in ray_cluster.ray_cluster.__code__.co_varnames
     assert ray_cluster.CONTROLLERS == ["ikpi-centralized", "ikpi-decentralized"]
+
+
+def test_a_benchmark_is_listed_by_its_summary(monkeypatch, capsys):
+    code, out, _ = _cli(monkeypatch, capsys, "bench", "--help")
+    assert code == 0 and "Training time of sarl" in out and "Args:" not in out
