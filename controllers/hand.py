@@ -5,9 +5,10 @@ not the base. With ``r(q)`` the hand in the base frame (its own FK; the mount is
 world hand is ``p = p_base + R(yaw) r``: three unknowns (base x, y, yaw) and two horizontal
 equations, so one snapshot does not give the yaw. Three facts do:
 
-1. **The start.** Every episode starts with the base at the world origin, so the first
-   observation gives ``yaw0 = angle(p_xy) - angle(r_xy)`` (the brief's "direction of the hand
-   in the world vs in the base frame").
+1. **The start.** The arm knows where the base started: ``base_start``, a declared prior
+   (observation set ``local+start``). Without it the start heading is not observable from
+   the arm's observations while the base moves: every ``yaw0`` explains the hand's motion by
+   some base motion, so only fact 3 (a still base) could tell, and only once the base stops.
 2. **The wheels do not slip sideways.** The base moves along its heading only, so
    ``dp = v dt h(yaw) + dyaw (z x R(yaw) r) + R(yaw) dr``; in the base frame the lateral
    component of the unexplained motion ``R(-yaw) dp - dr`` is ``dyaw * r_x``: the yaw *rate*
@@ -91,12 +92,18 @@ class HandMotionObserver:
         """The hand in the base frame, from the arm's own joints."""
         return self.kinematics.arm_only_ee_position(arm_q)
 
-    def update(self, arm_q: np.ndarray, ee_pos: np.ndarray) -> None:
-        """Take one step's observation; updates ``yaw`` and ``base_still``."""
+    def update(self, arm_q: np.ndarray, ee_pos: np.ndarray, base_start: np.ndarray) -> None:
+        """Take one step's observation; updates ``yaw`` and ``base_still``.
+
+        Args:
+            arm_q: the arm's joints [rad].
+            ee_pos: the hand in the world frame [m].
+            base_start: the base's start ``(x, y, yaw)`` (read at the first step only).
+        """
         hand = np.array(ee_pos[:2], dtype=float)
         local = self.local_hand(arm_q)[:2]
         if not self._hands:
-            self.yaw = _wrap(np.arctan2(hand[1], hand[0]) - np.arctan2(local[1], local[0]))
+            self.yaw = _wrap(float(base_start[2]))
         else:
             self._dead_reckon(hand - self._hands[-1], local - self._locals[-1],
                               0.5 * (local + self._locals[-1]))  # fmt: skip

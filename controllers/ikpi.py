@@ -378,6 +378,8 @@ class ArmIKPI(HeightArmIKPI):
     """
 
     name = "ikpi-arm"
+    #: the local set plus the base's start pose, the observer's heading prior
+    observation_set = "local+start"
 
     def __init__(
         self,
@@ -414,7 +416,7 @@ class ArmIKPI(HeightArmIKPI):
     def act(self, obs: Mapping[str, Observation]) -> dict[str, np.ndarray]:
         self.failed = 0
         o = obs["arm"]
-        self.observer.update(o["arm_q"], o["ee_pos"])
+        self.observer.update(o["arm_q"], o["ee_pos"], o["base_start"])
         self.reaching = int(self.observer.base_still)
         error = o["target"] - o["ee_pos"]
         here = self._kinematics.arm_only_ee_position(o["arm_q"])[:2]

@@ -422,18 +422,20 @@ class HeightArmMPC(RecedingHorizonMPC):
 
 
 class ArmMPC(HeightArmMPC):
-    """The arm agent (local set) that reaches in 3-D.
+    """The arm agent (``local+start`` set) that reaches in 3-D.
 
     A :class:`~decentral.controllers.hand.HandMotionObserver` estimates the base yaw from the
-    arm's own observations (start pose, no-side-slip dead reckoning, still-base windows) and
-    tells whether the base moves the hand. While it does, the arm solves the height problem
-    (height tracked, horizontal reach kept where observed); once nobody else moves the hand
-    it solves the 3-D reach problem: the goal in its own frame is the hand there plus the
-    observed error turned by the estimated yaw (:func:`problems.arm_reach_problem`, one OCP
-    whose parameter switches between the two).
+    arm's own observations (the declared start pose, no-side-slip dead reckoning, still-base
+    windows) and tells whether the base moves the hand. While it does, the arm solves the
+    height problem (height tracked, horizontal reach kept where observed); once nobody else
+    moves the hand it solves the 3-D reach problem: the goal in its own frame is the hand
+    there plus the observed error turned by the estimated yaw
+    (:func:`problems.arm_reach_problem`, one OCP whose parameter switches between the two).
     """
 
     name = "mpc-arm"
+    #: the local set plus the base's start pose, the observer's heading prior
+    observation_set = "local+start"
     #: the default cost: the shared weights with a heavier joint-velocity effort (0.5), which
     #: keeps the stretched arm from wandering along its near-singular directions when the
     #: target is out of reach
@@ -456,7 +458,7 @@ class ArmMPC(HeightArmMPC):
 
     def _parameters(self, obs):
         o = obs["arm"]
-        self.observer.update(o["arm_q"], o["ee_pos"])
+        self.observer.update(o["arm_q"], o["ee_pos"], o["base_start"])
         self.reaching = int(self.observer.base_still)
         return problems.arm_reach_parameters(
             o["arm_q"],

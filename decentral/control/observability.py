@@ -30,6 +30,7 @@ SIGNALS: dict[str, tuple[int, str]] = {
     "arm_qd": (7, "arm joint velocities [rad/s]"),
     "ee_pos": (3, "end-effector position in the world frame [m]"),
     "target": (3, "target position in the world frame [m]"),
+    "base_start": (3, "the base's x, y [m] and yaw [rad] at the episode's start (a prior)"),
 }
 
 
@@ -222,6 +223,13 @@ register_observation_set(
         "local+base-sees-arm",
         {"base": ("base_pose", "arm_q", "ee_pos", "target"), "arm": _LOCAL_ARM},
         "local, and the base also sees the arm's joint positions",
+    )
+)
+register_observation_set(
+    ObservationSet(
+        "local+start",
+        {"base": _LOCAL_BASE, "arm": (*_LOCAL_ARM, "base_start")},
+        "local, and the arm also knows where the base started (its heading prior)",
     )
 )
 #: the ladder from least to most information (every rung a registered set)

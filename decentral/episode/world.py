@@ -118,6 +118,7 @@ class World:
         self._far_floor = {agent: min(bounds) for agent, bounds in self._far_bounds.items()}
         self.time = 0.0
         self.initial = InitialState(np.zeros(3), spec.ARM_HOME.copy())
+        self._base_start = np.zeros(3)
 
     # --- episode ------------------------------------------------------------------------
     def reset(
@@ -146,6 +147,9 @@ class World:
         for fault in self.condition.faults:
             state = fault.initial_state(state, self.rng)
         self.initial = state
+        # the "base_start" signal: a declared prior (observation set "local+start"), not a fault's
+        self._base_start = np.array(state.base_pose, dtype=float)
+        self._base_start.setflags(write=False)
         self._filters = [f.command_filter(self.control_dt) for f in self._filtering]
         self.target = np.asarray(target, dtype=float).copy()
         self.actuators: ActuatorState = at_rest(state.arm_q.copy())
@@ -250,6 +254,7 @@ class World:
         return self.actuators.arm_reference
 
     def _result(self, true: dict[str, np.ndarray], applied: dict[str, np.ndarray]) -> StepResult:
+        true["base_start"] = self._base_start
         observed = true
         if self._observers:
             observed = dict(true)

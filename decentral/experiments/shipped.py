@@ -131,18 +131,30 @@ def _world(dynamics: str) -> tuple[Sweep, ...]:
 
 
 _TEACHING = ("ikpi-centralized-legacy", "ikpi-decentralized-height", "mpc-decentralized-height")
-_ROBUSTNESS = (
-    Sweep("classical", "robustness", (*_CLASSICAL, *_TEACHING)),
-    Sweep("learned", "robustness", _LEARNED),
-)
+#: expert variants outside "*": the delay-aware MPC, with its declared 0.25 s arm delay in
+#: every condition (a wrong prior everywhere but under ``lagging_arm``)
+_VARIANTS = ("mpc-centralized-delay",)
+
+
+def _robustness(dynamics: str | None = None) -> tuple[Sweep, ...]:
+    return (
+        Sweep("classical", "robustness", (*_CLASSICAL, *_TEACHING, *_VARIANTS), dynamics),
+        Sweep("learned", "robustness", _LEARNED, dynamics),
+    )
+
 
 TABLES: dict[str, SweepTable] = {
     t.name: t
     for t in (
         SweepTable(
             "robustness",
-            "every controller and the teaching variants under nine conditions",
-            (("", _ROBUSTNESS),),
+            "every controller and the teaching variants under ten conditions, kinematic world",
+            (("", _robustness()),),
+        ),
+        SweepTable(
+            "robustness_wheeled",
+            "the robustness scenario on the wheeled (skid-steering) world",
+            (("", _robustness("wheeled")),),
         ),
         SweepTable(
             "sim_to_sim",
@@ -216,9 +228,16 @@ def inputs(table: SweepTable) -> dict[str, Any]:
 
 
 def write_table(
-    table: SweepTable, results: Path, wall_s: dict[str, float], data: Path = DATA_DIR
+    table: SweepTable,
+    results: Path,
+    wall_s: dict[str, float],
+    data: Path = DATA_DIR,
+    resumed: dict[str, int] | None = None,
 ) -> Any:
-    """Write ``table``'s three files from the sweeps in ``results``; the table frame."""
+    """Write ``table``'s three files from the sweeps in ``results``; the table frame.
+
+    ``resumed``: per sweep, the episodes its folder held before this run (its ``wall_s``
+    then covers only the rest; ``episode_s`` sums every episode's own wall time)."""
     from decentral.experiments.provenance import provenance
     from decentral.experiments.results import load_provenance
 
@@ -238,6 +257,8 @@ def write_table(
                 "folder": s.folder,
                 "command": s.command(results),
                 "wall_s": wall_s.get(s.folder),
+                "resumed_episodes": (resumed or {}).get(s.folder, 0),
+                "episode_s": _episode_seconds(results / s.folder),
                 "git_commit": load_provenance(results / s.folder).get("git_commit"),
             }
             for s in table.sweeps
@@ -361,12 +382,31 @@ def regenerate_table(
     """Run (or resume) ``table``'s sweeps into ``results`` with ``run(sweep, folder)``, then
     write its files; the wall time [s]."""
     wall: dict[str, float] = {}
+    resumed: dict[str, int] = {}
     for sweep in table.sweeps:
+        resumed[sweep.folder] = _episodes_done(results / sweep.folder)
         started = time.perf_counter()
         run(sweep, results / sweep.folder)
         wall[sweep.folder] = round(time.perf_counter() - started, 1)
-    write_table(table, results, wall, data)
+    write_table(table, results, wall, data, resumed)
     return sum(wall.values())
+
+
+def _episodes_done(folder: Path) -> int:
+    """How many episodes ``folder`` holds already (a resumed sweep's wall time is only the
+    rest's)."""
+    return len(list((folder / "episodes").glob("*.json"))) if folder.is_dir() else 0
+
+
+def _episode_seconds(folder: Path) -> float | None:
+    """The episodes' own wall times summed [s] (``timing/``): the sweep's compute,
+    whichever runs and workers it took."""
+    files = list((folder / "timing").glob("*.json")) if folder.is_dir() else []
+    if not files:
+        return None
+    return round(
+        sum(json.loads(f.read_text()).get("timing", {}).get("wall_time", 0.0) for f in files), 1
+    )
 
 
 __all__ = [

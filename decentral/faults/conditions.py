@@ -84,6 +84,27 @@ class PerturbArmStart(Fault):
 
 
 @dataclass(frozen=True)
+class RandomBaseStart(Fault):
+    """The base starts off the origin: ``x, y ~ U[-radius, radius]`` [m] added to the start,
+    its yaw set to ``U[-pi, pi)`` (seeded). A centralized controller sees it in ``base_pose``;
+    a decentralized arm knows it only through the declared prior ``base_start``."""
+
+    radius: float = 1.0  # m
+
+    def __post_init__(self) -> None:
+        if not self.radius >= 0.0:
+            raise ConfigError(f"RandomBaseStart radius {self.radius} m; accepted: >= 0")
+
+    def initial_state(self, state: InitialState, rng: np.random.Generator) -> InitialState:
+        x, y = state.base_pose[:2] + self.radius * rng.uniform(-1.0, 1.0, size=2)
+        pose = np.array([x, y, rng.uniform(-np.pi, np.pi)])
+        return InitialState(pose, state.arm_q)
+
+    def reach(self) -> ReachEffect:
+        return ReachEffect.unchanged()  # the optimum is taken from the moved start
+
+
+@dataclass(frozen=True)
 class LockJoint(Fault):
     """One arm joint (0-based index) is stuck at its initial angle."""
 
@@ -417,6 +438,10 @@ _builtin: Mapping[str, tuple[tuple[Fault, ...], str]] = {
         "arm disabled, its start moved from home by U[-0.5, 0.5] rad per joint (seeded)",
     ),
     "disabled_base": ((DisableAgent("base"),), "the base's commands are dropped"),
+    "random_start": (
+        (RandomBaseStart(1.0),),
+        "the base starts at a random pose: x, y off the origin by U[-1, 1] m, yaw U[-pi, pi)",
+    ),
     "locked_elbow": ((LockJoint(3),), "arm joint 4 (elbow) stuck at its start angle"),
     "sensor_noise": ((SensorNoise(0.01),), "N(0, 0.01) on base pose, end effector, joints"),
     "push": ((Push(),), "60 N sideways push on the hand at t = 5 s for 0.5 s"),
@@ -454,6 +479,7 @@ FAMILIES: Mapping[str, Family] = MappingProxyType(
         "latency": Family("the latency [steps]", 0, 100, 1, _faults(Latency), integer=True),
         "sensor_noise": Family("the noise std", 0, 1, 0.01, _faults(SensorNoise)),
         "perturbed_start": Family("the start perturbation [rad]", 0, 3, 0.5, _perturbed),
+        "random_start": Family("the start's offset [m]", 0, 10, 1.0, _faults(RandomBaseStart)),
         "push": Family("the push [N]", 0, 1000, 60, lambda f: (Push((0.0, float(f), 0.0)),)),
         "base_drift": Family("the base's forward drift [m/s]", -1, 1, 0.05, _faults(BaseDrift)),
         "sensor_bias": Family("the hand position's bias [m]", -1, 1, 0.02, _faults(SensorBias)),
@@ -483,6 +509,7 @@ __all__ = [
     "LockJoint",
     "PerturbArmStart",
     "Push",
+    "RandomBaseStart",
     "ReachEffect",
     "ScaleCommands",
     "SensorBias",

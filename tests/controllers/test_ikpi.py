@@ -122,25 +122,28 @@ def test_the_3d_arm_leaves_the_plane_to_a_working_base():
     assert reaching[:20].sum() == 0  # not while the base drives (the first second)
 
 
-def test_the_arm_estimates_the_base_yaw_from_its_own_observations():
+@pytest.mark.parametrize("start", [(0.0, 0.0, 0.0), (0.8, -0.6, 2.0)])
+def test_the_arm_estimates_the_base_yaw_from_its_own_observations(start):
     import numpy as np
 
     from decentral.control.interface import Task
     from decentral.controllers.fdi import HandMotionObserver
     from decentral.episode.world import World
 
-    target = np.array(PAPER_TARGETS["p3"])  # the base turns by about 150 degrees
+    target = np.array(PAPER_TARGETS["p3"])  # from the origin the base turns by ~150 degrees
     world, observer = World("nominal"), HandMotionObserver()
     team = build_team("ikpi-decentralized-height")
-    now = world.reset(target)
+    now = world.reset(target, base_pose=np.array(start))
     team.reset(Task(target, world.control_dt, 10.0))
-    errors = []
+    errors, turned = [], 0.0
     for _ in range(200):
-        observer.update(now.observed["arm_q"], now.observed["ee_pos"])
+        o = now.observed
+        observer.update(o["arm_q"], o["ee_pos"], o["base_start"])
         yaw = now.true["base_pose"][2]
         errors.append(abs(np.arctan2(np.sin(observer.yaw - yaw), np.cos(observer.yaw - yaw))))
+        turned = max(turned, abs(np.arctan2(np.sin(yaw - start[2]), np.cos(yaw - start[2]))))
         now = world.step(team.act(now.observed))
-    assert max(errors) < 0.05 and abs(now.true["base_pose"][2]) > 2.0
+    assert max(errors) < 0.05 and turned > 1.0
 
 
 # the geometric optimum of (0, 0, 2.5) in nominal: its height above the highest point the

@@ -51,6 +51,7 @@ def _signals(target=(1.0, 0.5, 0.6), base=(0.0, 0.0, 0.0), arm=spec.ARM_HOME):
         "arm_qd": np.zeros(7),
         "ee_pos": Kinematics().ee_position(base, arm),
         "target": np.asarray(target, dtype=float),
+        "base_start": base,
     }
 
 
@@ -331,7 +332,7 @@ def test_builds_from_import_specs():
     assert team.centralized and team.controllers[0].agents == ("base", "arm")
     pair = build_team("decentral.controllers.mpc:decentralized_mpc", horizon=10)
     assert [c.name for c in pair.controllers] == ["mpc-base", "mpc-arm"]
-    assert all(c.observation_set == "local" for c in pair.controllers)
+    assert [c.observation_set for c in pair.controllers] == ["local", "local+start"]
     assert pair.controllers[0].horizon == 10
 
 

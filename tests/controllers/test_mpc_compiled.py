@@ -200,6 +200,7 @@ def _signals(target):
         "arm_qd": np.zeros(7),
         "ee_pos": Kinematics().ee_position(base, arm),
         "target": np.asarray(target, dtype=float),
+        "base_start": base,
     }
 
 

@@ -31,6 +31,7 @@ def _observe(controller, x: np.ndarray, target=TARGET) -> dict[str, Observation]
         "arm_qd": np.zeros(7),
         "ee_pos": Kinematics().ee_position(x[:3], x[3:]),
         "target": np.asarray(target, dtype=float),
+        "base_start": np.zeros(3),
     }
     obs_set = get_observation_set(controller.observation_set)
     return {a: Observation(signals, obs_set, a) for a in controller.agents}

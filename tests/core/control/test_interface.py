@@ -14,6 +14,7 @@ def _signals():
         "arm_qd": np.zeros(7),
         "ee_pos": np.ones(3),
         "target": np.ones(3),
+        "base_start": np.zeros(3),
     }
 
 

@@ -104,3 +104,39 @@ def test_a_bad_latency_is_one_clear_line(steps):
     with pytest.raises(ConfigError, match="Latency steps") as info:
         Latency(steps)
     assert "\n" not in str(info.value)
+
+
+def test_random_start_moves_the_base_and_only_the_declared_prior_tells_the_arm():
+    import numpy as np
+
+    from decentral.control.observability import get_observation_set
+    from decentral.episode.world import World
+    from decentral.faults.conditions import RandomBaseStart
+
+    starts = []
+    for seed in range(6):
+        now = World("random_start").reset(np.array([1.0, 0.5, 0.8]), seed=seed)
+        pose = now.true["base_pose"]
+        assert np.allclose(now.true["base_start"], pose)  # the prior is where it started
+        assert np.all(np.abs(pose[:2]) <= 1.0) and -np.pi <= pose[2] < np.pi
+        starts.append(pose.copy())
+    assert np.ptp(np.array(starts)[:, 2]) > 1.0  # the heading really varies
+    again = World("random_start").reset(np.array([1.0, 0.5, 0.8]), seed=3).true["base_pose"]
+    assert np.array_equal(again, starts[3])  # seeded
+    assert World("random_start(0)").reset(np.zeros(3)).true["base_pose"][:2].tolist() == [0, 0]
+    assert "base_start" not in get_observation_set("local").of("arm")
+    assert "base_start" in get_observation_set("local+start").of("arm")
+    with pytest.raises(ConfigError, match="accepted: >= 0"):
+        RandomBaseStart(-1.0)
+
+
+@pytest.mark.parametrize("controller", ["ikpi-decentralized", "mpc-decentralized"])
+def test_the_decentralized_arm_reaches_alone_from_a_random_start(controller):
+    # with the base dead the arm alone must turn the error into its frame: without the
+    # start prior (the observer told the origin) seed 0 ends ~5 cm off for both pairs
+    from decentral import build_team, run_episode
+
+    for seed in (0, 1):
+        condition = "random_start+disabled_base"
+        result = run_episode(build_team(controller), [1.0, 0.5, 0.8], condition, seed, 20.0)
+        assert result.metrics["optimum"] > 0.2 and result.metrics["gap_to_optimum"] <= 0.012
