@@ -22,12 +22,6 @@ FAMILIES: dict[str, tuple[str | None, tuple[str, ...]]] = {
 }
 #: why a set is known not to match today's code
 STALE = {
-    "checkpoints": (
-        "trained and evaluated before gravity entered the arm's torque limits and the arm "
-        "reference was ramped at the physics rate; the policies run on today's worlds (the "
-        "shipped tables evaluate them there), but their recorded snapshot evaluations are "
-        "of the old ones: retraining is the learned-baselines issue's work"
-    ),
     "checkpoints-paper-reward": (
         "trained before the physical limits (joint accelerations, wheel budget, actuator "
         "lag) entered the simulator; retraining is the learned-baselines issue's work"
@@ -85,9 +79,9 @@ def shipped_results() -> list[Shipped]:
             description=f"the shipped seeds of {', '.join(algos)}"
             + (f" ({family})" if family else ""),
             regenerate=(
-                "decentral train ALGO --seeds 1-3 --out runs/seeds/"
-                + ("paper --reward paper" if family else "tuned")
-                + ", then python scripts/ship_seeds.py (about 15 min per seed on 2 cores)"
+                "decentral train ALGO --seeds 1-10 --steps 20000000 --eval-every 2000000 "
+                + ("--reward paper --out runs/seeds/paper" if family else "--out runs/seeds/tuned")
+                + ", then python scripts/ship_seeds.py (about 8 min per seed on one core)"
             ),
             check=_checker(family, algos),
             stale=STALE.get(name, ""),
