@@ -113,7 +113,7 @@ def test_every_shipped_seed_is_a_controller(algo):
     team = build_team(f"{algo}@{seeds[-1]}")
     assert all(c.name.startswith(f"{algo}@{seeds[-1]}") for c in team.controllers)
     assert build_team(algo).controllers[0].name.startswith(f"{algo}@{DEFAULT_SEED}")
-    with pytest.raises(UnknownNameError, match=f"unknown shipped seed '{algo}@999'; accepted: "
+    with pytest.raises(UnknownNameError, match=f"unknown shipped seed '{algo}@999'; .*accepted: "
                        f"{algo}@{seeds[0]}"):  # fmt: skip
         check_spec(f"{algo}@999")
 
