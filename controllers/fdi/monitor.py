@@ -44,7 +44,12 @@ after ``persistence`` consecutive excited steps agree:
 * **late** -- the score about the means above ``healthy_above`` at a best-correlated
   delay of ``late_after`` steps or more (the delay kept when its correlation exceeds
   ``late_correlation`` and that of no delay by ``late_margin``); health 1, the delay
-  reported (:meth:`HealthMonitor.arm_delay`);
+  reported (:meth:`HealthMonitor.arm_delay`). Only an arm joint is called late by default
+  (``base_late_after=None``): a healthy skid-steering base trails the nominal first-order
+  lag by 4-6 control steps while it turns (the wheeled world under ``nominal`` and
+  ``random_start``, tuning-set measurements), the monitor cannot tell that from a late
+  base, and nothing acts on a late base. A base fault is still judged at its best-fitting
+  delay: dead, weak or healthy;
 * **healthy** -- the score at the best delay above ``healthy_above`` (hysteresis).
 
 No verdict latches. A dead DOF is no longer planned with, so the controller **probes** it:
@@ -84,6 +89,7 @@ class HealthMonitor:
         persistence: int = 8,
         max_delay: int = 25,
         late_after: int = 3,
+        base_late_after: int | None = None,
         late_correlation: float = 0.6,
         late_margin: float = 0.2,
         weak_correlation: float = 0.9,
@@ -99,7 +105,8 @@ class HealthMonitor:
         ``max_delay`` [control steps]: the longest command delay told from a dead DOF;
         ``persistence``: consecutive excited steps for a verdict to change;
         ``probe_amplitude``: a dead DOF's probe, in multiples of its ``excitation``;
-        ``probe_period`` [s]; ``bias_allowance``: the largest input offset taken for a
+        ``probe_period`` [s]; ``base_late_after``: the base's ``late_after`` (None: never late);
+        ``bias_allowance``: the largest input offset taken for a
         bias, not a failure, as a fraction of each DOF's velocity limit; ``model``: the
         healthy robot (None: the nominal one); the other thresholds as in the module
         docstring."""
@@ -116,6 +123,8 @@ class HealthMonitor:
         self.dt = control_dt
         self.smoothing = smoothing
         self.max_delay, self.late_after = max_delay, late_after
+        base_late = max_delay + 1 if base_late_after is None else base_late_after
+        self._late_after = np.array([base_late] * 2 + [late_after] * 7)
         self.late_correlation, self.late_margin = late_correlation, late_margin
         self.weak_correlation = weak_correlation
         limit = np.concatenate([self.model.limits.base_velocity, self.model.limits.arm_velocity])
@@ -253,7 +262,7 @@ class HealthMonitor:
         # a weak DOF moves as asked, only less: its motion is the command scaled (a
         # saturating turn, or a window that mixes a fault's end with the recovery, is not)
         fits = fitted & (rho[best, columns] > self.weak_correlation)
-        late = (best >= self.late_after) & (shape[best, columns] > self.healthy_above)
+        late = (best >= self._late_after) & (shape[best, columns] > self.healthy_above)
         for i in np.flatnonzero(now):
             self._vote(i, complete[i], anywhere[i], at_best[i], fits[i], late[i])
         weak = self.state == WEAK

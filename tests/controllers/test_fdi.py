@@ -199,6 +199,20 @@ def test_no_false_alarm_in_nominal_on_either_world(controller, dynamics, repetit
     assert result.controller_stats["fdi_alarm_sum"] == 0
 
 
+@pytest.mark.parametrize(("condition", "label"), [("nominal", "p3"), ("random_start", "p1")])
+def test_a_healthy_wheeled_base_that_trails_the_nominal_lag_is_not_late(condition, label):
+    # the robustness scenario's repetition 2 on wheels: the skid-steering base trails the
+    # monitor's first-order lag by 4-6 control steps while it turns (once read as "late")
+    from decentral.experiments.scenario import load_scenario
+
+    robustness = load_scenario("robustness")
+    target, seed = robustness.jittered_target(label, 2), robustness.episode_seed(label, 2)
+    result = run_episode(build_team("mpc-fdi"), target, condition, seed, duration=4.0,
+                         simulator="wheeled")  # fmt: skip
+    assert result.status == "ok"
+    assert result.controller_stats["fdi_alarm_sum"] == 0
+
+
 @pytest.mark.parametrize("condition", ["lagging_arm(1.0)", "base_drift(0.1)"])
 @pytest.mark.parametrize("controller", ["ikpi-fdi", "mpc-fdi"])
 def test_lag_and_drift_declare_no_healthy_input_dead(controller, condition):
