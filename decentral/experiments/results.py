@@ -60,6 +60,14 @@ def finished_keys(out: str | Path) -> set[str]:
     return {p.stem for p in folder.glob("*.json")} if folder.is_dir() else set()
 
 
+def episode_seconds(out: str | Path) -> float | None:
+    """The episodes' own wall times summed [s] (``timing/``; None: no timing there)."""
+    files = sorted((Path(out) / TIMING).glob("*.json"))
+    if not files:
+        return None
+    return sum(read_json(p).get("timing", {}).get("wall_time", 0.0) for p in files)
+
+
 def _slot(identity: dict[str, Any]) -> str:
     """An episode's identity but its condition's fingerprint, as JSON text (a file's
     ``"spec"`` and a spec's :meth:`~EpisodeSpec.identity` give the same text)."""

@@ -239,7 +239,7 @@ def write_table(
     ``resumed``: per sweep, the episodes its folder held before this run (its ``wall_s``
     then covers only the rest; ``episode_s`` sums every episode's own wall time)."""
     from decentral.experiments.provenance import provenance
-    from decentral.experiments.results import load_provenance
+    from decentral.experiments.results import episode_seconds, load_provenance
 
     episodes = episode_frame(table, results)
     frame = build_table(table, episodes)
@@ -258,7 +258,7 @@ def write_table(
                 "command": s.command(results),
                 "wall_s": wall_s.get(s.folder),
                 "resumed_episodes": (resumed or {}).get(s.folder, 0),
-                "episode_s": _episode_seconds(results / s.folder),
+                "episode_s": _rounded(episode_seconds(results / s.folder)),
                 "git_commit": load_provenance(results / s.folder).get("git_commit"),
             }
             for s in table.sweeps
@@ -373,6 +373,10 @@ def plugin_results() -> dict[str, Shipped]:
     return found
 
 
+def _rounded(seconds: float | None) -> float | None:
+    return None if seconds is None else round(seconds, 1)
+
+
 def regenerate_table(
     table: SweepTable,
     results: Path,
@@ -381,32 +385,17 @@ def regenerate_table(
 ) -> float:
     """Run (or resume) ``table``'s sweeps into ``results`` with ``run(sweep, folder)``, then
     write its files; the wall time [s]."""
+    from decentral.experiments.results import finished_keys
+
     wall: dict[str, float] = {}
     resumed: dict[str, int] = {}
     for sweep in table.sweeps:
-        resumed[sweep.folder] = _episodes_done(results / sweep.folder)
+        resumed[sweep.folder] = len(finished_keys(results / sweep.folder))
         started = time.perf_counter()
         run(sweep, results / sweep.folder)
         wall[sweep.folder] = round(time.perf_counter() - started, 1)
     write_table(table, results, wall, data, resumed)
     return sum(wall.values())
-
-
-def _episodes_done(folder: Path) -> int:
-    """How many episodes ``folder`` holds already (a resumed sweep's wall time is only the
-    rest's)."""
-    return len(list((folder / "episodes").glob("*.json"))) if folder.is_dir() else 0
-
-
-def _episode_seconds(folder: Path) -> float | None:
-    """The episodes' own wall times summed [s] (``timing/``): the sweep's compute,
-    whichever runs and workers it took."""
-    files = list((folder / "timing").glob("*.json")) if folder.is_dir() else []
-    if not files:
-        return None
-    return round(
-        sum(json.loads(f.read_text()).get("timing", {}).get("wall_time", 0.0) for f in files), 1
-    )
 
 
 __all__ = [
