@@ -248,7 +248,8 @@ def _same_as_nominal(setting: Setting) -> bool:
 def _model_digest() -> str:
     """A digest of the compiled nominal wheeled model: every numeric array of it and its
     options (every physics number), not the mesh files' paths, which name where the
-    packages are installed."""
+    packages are installed, nor ``nbuffer``, the model buffer's size, which counts those
+    paths' characters."""
     import numpy as np
 
     from decentral.robot import wheeled_model as wm
@@ -257,7 +258,7 @@ def _model_digest() -> str:
     digest = hashlib.sha256()
     for holder, prefix in ((model, ""), (model.opt, "opt.")):
         for name in sorted(dir(holder)):
-            if name.startswith("_") or "path" in name:
+            if name.startswith("_") or "path" in name or name == "nbuffer":
                 continue
             value = getattr(holder, name, None)
             if isinstance(value, (np.ndarray, int, float)) and not isinstance(value, bool):
