@@ -62,8 +62,13 @@ def train(
         ),
     ] = None,
     under_faults: Annotated[
-        bool, typer.Option("--train-under-faults", help="also train under disabled/perturbed arms")
-    ] = False,
+        str | None,
+        typer.Option(
+            "--train-under-faults",
+            help="conditions trained in 30 % of the episodes, split evenly: NAME[,NAME] "
+            "(e.g. disabled_base,locked_elbow; keep them apart from the faults you report on)",
+        ),
+    ] = None,
     resume_every: Annotated[
         int,
         typer.Option(
@@ -105,8 +110,8 @@ def train(
         raise ConfigError(
             f"--resume-every must be >= 0 (0: no resume checkpoints), got {resume_every}"
         )
-    options = dict(total_steps=steps, eval_every=eval_every, train_under_faults=under_faults,
-                   resume_every=resume_every or None)  # fmt: skip
+    options = dict(total_steps=steps, eval_every=eval_every, resume_every=resume_every or None,
+                   train_under_faults=under_faults or False)  # fmt: skip
     if reward == "paper":
         options["reward"] = RewardConfig.paper()
     if randomize is not None:

@@ -1,5 +1,5 @@
-"""Ship finished seed runs: copy ``RUNS/{tuned,paper}/<algo>/seed<N>/`` (those with a
-``DONE`` file) into ``learned/checkpoints/[paper-reward/]<algo>/seed<N>.*`` and redraw each
+"""Ship finished seed runs: copy ``RUNS/{tuned,paper,randomized}/<algo>/seed<N>/`` (those with a
+``DONE`` file) into ``learned/checkpoints/[<family>/]<algo>/seed<N>.*`` and redraw each
 method's across-seeds learning-curve figure (``curves.png`` beside its seeds).
 
     python scripts/ship_seeds.py [RUNS] [--commit SHA] [--eval-every N]
@@ -15,7 +15,8 @@ from decentral.learned.algorithms.ppo import ALGOS
 from decentral.learned.algorithms.seeds import ship_run
 from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir
 
-FAMILIES = {"tuned": None, "paper": "paper-reward"}  # run folder -> shipped family
+#: run folder -> shipped family
+FAMILIES = {"tuned": None, "paper": "paper-reward", "randomized": "randomized"}
 
 
 def main() -> None:

@@ -34,7 +34,10 @@ from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir, shi
 #: the accepted ways of writing seeds, for error messages
 SEED_FORMS = "a seed N, a range A-B or a list such as 1,3,7 (mixable: 1-3,7)"
 #: shipped ablation families (folders under ``checkpoints/``) and what they change
-FAMILIES = {"paper-reward": "the paper's exact reward, RewardConfig.paper()"}
+FAMILIES = {
+    "paper-reward": "the paper's exact reward, RewardConfig.paper()",
+    "randomized": "domain randomisation over every range, ModelConfig(randomize=RANDOMIZABLE)",
+}
 
 
 def parse_seeds(text: str) -> list[int]:

@@ -19,7 +19,7 @@ import csv
 import dataclasses
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,15 +40,35 @@ from decentral.learned.model.batched import ModelConfig, RewardConfig
 from decentral.learned.policy.checkpoint import config_dict
 from decentral.task.reach import SUCCESS_TOL
 
-#: fraction of training episodes with the arm disabled when ``train_under_faults`` is set
+#: fraction of training episodes under a fault when ``train_under_faults`` is set (split
+#: evenly between the conditions it names)
 FAULT_FRACTION = 0.3
+
+
+def training_faults(faults: bool | str | Sequence[str]) -> tuple[tuple[str, float], ...]:
+    """``ModelConfig.conditions`` for ``train_under_faults``: ``True`` is ``disabled_arm``; a
+    comma-separated string or a sequence names conditions (``FAULT_FRACTION`` of the episodes,
+    split evenly); ``False``, ``""`` or ``()`` none. Unknown names raise a one-line error."""
+    from decentral.faults.conditions import get_condition
+
+    if faults is True:
+        faults = ("disabled_arm",)
+    elif not faults:
+        return ()
+    names = [n.strip() for n in faults.split(",")] if isinstance(faults, str) else list(faults)
+    names = [n for n in names if n]
+    if not names:
+        raise ConfigError("train_under_faults: name at least one condition, e.g. disabled_base")
+    for name in names:
+        get_condition(name)
+    return tuple((name, FAULT_FRACTION / len(names)) for name in names)
 
 
 def make_config(
     algo: str,
     total_steps: int | None = None,
     seed: int = 1,
-    train_under_faults: bool = False,
+    train_under_faults: bool | str | Sequence[str] = False,
     **overrides: Any,
 ) -> PPOConfig:
     """A :class:`PPOConfig` for ``algo`` with overrides (``model=``/``reward=`` accept dicts)."""
@@ -64,7 +84,7 @@ def make_config(
     model = ModelConfig(**model) if isinstance(model, dict) else model or ModelConfig()
     reward = RewardConfig(**reward) if isinstance(reward, dict) else reward or RewardConfig()
     if train_under_faults:
-        model = dataclasses.replace(model, conditions=(("disabled_arm", FAULT_FRACTION),))
+        model = dataclasses.replace(model, conditions=training_faults(train_under_faults))
     cfg = PPOConfig(algo=algo, seed=seed, model=model, reward=reward, **overrides)
     if total_steps is not None:
         cfg.total_steps = int(total_steps)
@@ -82,7 +102,7 @@ def train(
     out_dir: str | Path = "runs/train",
     total_steps: int | None = None,
     seed: int = 1,
-    train_under_faults: bool = False,
+    train_under_faults: bool | str | Sequence[str] = False,
     eval_every: int | None = None,
     stop_on_success: bool = False,
     keep_best: bool = False,

@@ -48,6 +48,7 @@ import numpy as np
 import typer
 
 from decentral.errors import ConfigError
+from decentral.fingerprint import fingerprint
 
 EXTRA = 'the SB3 race needs the "race" extra: pip install "decentral[race]"'
 #: the sides, in the order each seed runs them
@@ -170,18 +171,25 @@ def race(seeds: list[int], steps: int, minutes: float, eval_every: int, out: str
     runs: list[dict[str, Any]] = []
     for seed in seeds:
         for side in order(seed):
-            if side == "ours":
-                run = sides.train_ours(seed, steps, eval_every, folder / "ours" / f"seed{seed}")
-            else:
-                simulator = side.removeprefix("sb3-")
-                run = sides.train_sb3(simulator, seed, steps, minutes, eval_every, settings)
-            run["load_average_end"] = sides.load_average()
+            saved = folder / "runs" / f"{side}-seed{seed}.json"
+            inputs = fingerprint({"side": side, "seed": seed, "steps": steps, "minutes": minutes,
+                                  "eval_every": eval_every, "settings": settings,
+                                  "targets": sorted(targets)})  # fmt: skip
+            run = _finished_run(saved, inputs)
+            if run is None:
+                if side == "ours":
+                    run = sides.train_ours(seed, steps, eval_every, folder / "ours" / f"seed{seed}")
+                else:
+                    simulator = side.removeprefix("sb3-")
+                    run = sides.train_sb3(simulator, seed, steps, minutes, eval_every, settings)
+                run.update(load_average_end=sides.load_average(), inputs=inputs)
+                saved.write_text(json.dumps(run, indent=1))
             runs.append(run)
-            (folder / "runs" / f"{side}-seed{seed}.json").write_text(json.dumps(run, indent=1))
             state = "competent" if run["competent"] else f"censored ({run['stopped_by']})"
             _say(f"{side} seed {seed}: {state} at {run['steps']:,} steps, "
                  f"{run['train_time_s']:.1f} s of training ({run['evaluation_s']:.1f} s of "
-                 f"evaluation, {len(run['evaluations'])} evaluations)")  # fmt: skip
+                 f"evaluation, {len(run['evaluations'])} evaluations)"
+                 + (" [finished before: kept]" if run.get("kept") else ""))  # fmt: skip
     by_side = {side: [r for r in runs if r["side"] == side] for side in SIDES}
     ratios = {side: {figure: ratio(by_side[side], by_side["ours"], figure) for figure in FIGURES}
               for side in SIDES[1:]}  # fmt: skip
@@ -219,6 +227,16 @@ def race(seeds: list[int], steps: int, minutes: float, eval_every: int, out: str
     _say(f"wrote {folder / 'race.json'}, {', '.join(map(str, paths))}, provenance.json "
          f"({figures['wall_s']:.0f} s)")  # fmt: skip
     return {**figures, "settings": record, "out": str(folder)}
+
+
+def _finished_run(path: Path, inputs: str) -> dict[str, Any] | None:
+    """The run saved at ``path`` if it finished with the same ``inputs`` (a race cut short
+    and started again keeps its finished runs; each run's load average is in its record)."""
+    try:
+        run = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return {**run, "kept": True} if run.get("inputs") == inputs else None
 
 
 def write_curves(out: Path, runs: list[dict[str, Any]]) -> list[Path]:
@@ -282,7 +300,8 @@ def sb3_race(
 ) -> dict[str, Any]:
     """SB3 PPO (rl-zoo settings) on our batched model and on MuJoCo against our trainer, to
     the same competence criterion, >= 2 seeds each, one run after another: the ratios SB3 /
-    ours in training time and in steps to competence, with intervals over seeds.
+    ours in training time and in steps to competence, with intervals over seeds. Started
+    again with the same options, it keeps the runs that finished.
     \f
     Args:
         quick: tiny budgets (one evaluation per run); options given override them.

@@ -4,7 +4,8 @@
 * :func:`marl_global`, :func:`marl_partial` -- ``[base controller, arm controller]``;
 * :func:`marl_global_base`, :func:`marl_partial_arm`, ... -- one agent's part, to mix with
   any other controller, e.g. ``Team([marl_partial_base(), ArmIKPI()])``;
-* :func:`sarl_paper_reward`, ... -- the reward ablation (the paper's exact reward).
+* :func:`sarl_paper_reward`, ... -- the reward ablation (the paper's exact reward);
+* :func:`sarl_randomized`, ... -- the domain-randomised recipe.
 
 Each loads a shipped seed (``run="3"``, the spec ``sarl@3``; default
 :data:`~decentral.learned.policy.checkpoint.DEFAULT_SEED`) or a ``checkpoint`` file.
@@ -281,23 +282,31 @@ def marl_partial_arm(checkpoint: str | Path | None = None, run: str | None = Non
     return _part("marl-partial", "arm", checkpoint, run)
 
 
-# --- the reward ablation: the same methods trained with the paper's exact reward ----------
+# --- named recipes: the same methods trained otherwise (not in "*") -----------------------
 
 #: the folder (under ``checkpoints/``) and name suffix of the paper-reward ablation
 PAPER_REWARD = "paper-reward"
+#: the folder and name suffix of the domain-randomised recipe (``decentral train --randomize all``)
+RANDOMIZED = "randomized"
 
 
-def _paper_reward(algo: str):
+def _family(algo: str, family: str, what: str):
     @drives("base", "arm")
-    @runs(_seeds(algo, PAPER_REWARD), kind="shipped seed")
+    @runs(_seeds(algo, family), kind="shipped seed")
     def factory(run: str | None = None) -> list[PolicyController]:
-        return _whole(algo, None, run, PAPER_REWARD, name=f"{algo}-{PAPER_REWARD}")
+        return _whole(algo, None, run, family, name=f"{algo}-{family}")
 
-    factory.__doc__ = f"``{algo}`` trained with the paper's exact reward (an ablation)."
-    factory.variant_of = algo  # an ablation: named, not in "*"
+    factory.__doc__ = f"``{algo}`` {what}."
+    factory.variant_of = algo  # named, not in "*"
     return factory
 
 
-sarl_paper_reward = _paper_reward("sarl")
-marl_global_paper_reward = _paper_reward("marl-global")
-marl_partial_paper_reward = _paper_reward("marl-partial")
+_PAPER = "trained with the paper's exact reward (an ablation)"
+sarl_paper_reward = _family("sarl", PAPER_REWARD, _PAPER)
+marl_global_paper_reward = _family("marl-global", PAPER_REWARD, _PAPER)
+marl_partial_paper_reward = _family("marl-partial", PAPER_REWARD, _PAPER)
+
+_RANDOMIZED = "trained with domain randomisation over every range of decentral.robot.ranges"
+sarl_randomized = _family("sarl", RANDOMIZED, _RANDOMIZED)
+marl_global_randomized = _family("marl-global", RANDOMIZED, _RANDOMIZED)
+marl_partial_randomized = _family("marl-partial", RANDOMIZED, _RANDOMIZED)

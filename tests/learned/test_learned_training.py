@@ -9,7 +9,7 @@ import pytest
 
 from decentral.episode.world import World
 from decentral.errors import ConfigError
-from decentral.learned.algorithms.train import train
+from decentral.learned.algorithms.train import FAULT_FRACTION, make_config, train
 from decentral.learned.policy import controller as policy
 
 SMOKE = {"num_envs": 128, "num_steps": 16, "threads": 1}
@@ -48,6 +48,25 @@ def test_unknown_algorithm_and_option_are_refused(tmp_path):
         train("dqn", tmp_path, progress=False)
     with pytest.raises(ConfigError, match="unknown PPO option 'lr'"):
         train("sarl", tmp_path, progress=False, lr=1.0)
+
+
+def test_training_faults_are_named_conditions_sharing_the_fault_fraction(tmp_path):
+    assert make_config("sarl", train_under_faults=True).model.conditions == (
+        ("disabled_arm", FAULT_FRACTION),
+    )  # the flag's old meaning
+    named = make_config("marl-global", train_under_faults="disabled_base, locked_elbow")
+    assert named.model.conditions == (
+        ("disabled_base", FAULT_FRACTION / 2),
+        ("locked_elbow", FAULT_FRACTION / 2),
+    )
+    assert make_config("sarl").model.conditions == ()
+    with pytest.raises(ConfigError, match="unknown condition 'broken_arm'"):
+        make_config("sarl", train_under_faults="broken_arm")
+    with pytest.raises(ConfigError, match="name at least one condition"):
+        make_config("sarl", train_under_faults=" , ")
+    with pytest.raises(ConfigError, match="cannot simulate ScaleCommands"):
+        train("sarl", tmp_path, total_steps=1, train_under_faults="weak_arm", progress=False,
+              **SMOKE)  # fmt: skip
 
 
 def test_the_sigmoid_form_is_the_tanh_network_to_float_rounding():

@@ -171,6 +171,11 @@ def test_a_tiny_race_through_the_command_line(monkeypatch, capsys, tmp_path):
     assert record["config"]["sb3_settings"]["n_steps"] == ZOO_PPO["n_steps"]
     assert "ReacherBulletEnv-v0" in record["config"]["sb3_settings_source"]
     assert record["config"]["threads"] == 1 and record["git_commit"]
+    code, again, err = _cli(monkeypatch, capsys, *map(str, args))  # started again: kept
+    assert code == 0 and err.count("[finished before: kept]") == 6, err
+    assert [r["train_time_s"] for r in json.loads(again)["runs"]] == [
+        r["train_time_s"] for r in runs
+    ]
 
 
 @pytest.mark.parametrize(

@@ -15,6 +15,7 @@ from decentral.control.specs import build_team, check_spec, declared_runs, split
 from decentral.errors import ConfigError, UnknownNameError
 from decentral.learned.algorithms.seeds import parse_seeds, ship_run, train_seeds
 from decentral.learned.benchmarks.time_to_success import time_to_success
+from decentral.learned.model.randomization import RANDOMIZABLE
 from decentral.learned.policy.checkpoint import (
     CHECKPOINT_DIR,
     DEFAULT_SEED,
@@ -189,7 +190,9 @@ def test_time_to_success_reads_every_shipped_seed():
             summary = json.loads((CHECKPOINT_DIR / algo / f"seed{seed}.json").read_text())
             assert "competent_at" not in summary
         assert method["succeeded"] == sum(t is not None for t in method["success_time_s"])
-    with pytest.raises(ConfigError, match="unknown family 'nope'; accepted: paper-reward"):
+    with pytest.raises(
+        ConfigError, match="unknown family 'nope'; accepted: paper-reward, randomized"
+    ):
         time_to_success("nope")
     assert CHECKPOINT_DIR.is_dir()
 
@@ -205,16 +208,21 @@ def test_learning_curves_across_seeds(tmp_path):
     assert plot_seed_curves("sarl", tmp_path / "none.png", family="no-such-family") is None
 
 
+@pytest.mark.parametrize("family", ["paper-reward", "randomized"])
 @pytest.mark.parametrize("algo", ALGOS)
-def test_the_paper_reward_ablation_ships_as_named_controllers(algo):
-    seeds = shipped_seeds(algo, "paper-reward")
+def test_named_recipes_ship_as_named_controllers(algo, family):
+    seeds = shipped_seeds(algo, family)
     if not seeds:
-        pytest.skip(f"no paper-reward {algo} seed shipped yet")
-    name = f"{algo}-paper-reward"
+        pytest.skip(f"no {family} {algo} seed shipped yet")
+    name = f"{algo}-{family}"
     assert declared_runs(name) == [str(s) for s in seeds]
-    summary = json.loads(shipped_path(algo, seeds[0], "paper-reward", ".json").read_text())
-    reward = summary["config"]["reward"]
-    assert reward["posture_coef"] == 0.06 and reward["precision_coef"] == 0.0
-    assert reward["progress_coef"] == 0.0 and summary["family"] == "paper-reward"
+    summary = json.loads(shipped_path(algo, seeds[0], family, ".json").read_text())
+    assert summary["family"] == family
+    reward, model = summary["config"]["reward"], summary["config"]["model"]
+    if family == "paper-reward":
+        assert reward["posture_coef"] == 0.06 and reward["precision_coef"] == 0.0
+        assert reward["progress_coef"] == 0.0 and not model.get("randomize")
+    else:
+        assert set(model["randomize"]) == set(RANDOMIZABLE) and reward["progress_coef"] > 0
     team = build_team(f"{name}@{seeds[0]}")
     assert all(c.name.startswith(f"{name}@{seeds[0]}") for c in team.controllers)
