@@ -19,7 +19,8 @@ import tempfile
 from pathlib import Path
 
 AGGREGATES = ("final.csv", "curves.csv", "curves.png", "provenance.json", "robustness.png",
-              "classical.csv", "reference.csv", "references.json", "equivalence.csv")  # fmt: skip
+              "classical.csv", "reference.csv", "references.json", "equivalence.csv",
+              "plateau.csv")  # fmt: skip
 PER_RUN = ("curve.csv", "summary.json", "marl-partial_curve.csv")
 
 
@@ -57,7 +58,7 @@ def references(dest: Path) -> None:
             shutil.copytree(shipped / "runs", folder)
             shutil.copy2(shipped / FILE, folder / FILE)
             aggregate(tmp, task, settings)
-            for name in ("final.csv", "curves.csv", "curves.png", "equivalence.csv"):
+            for name in ("final.csv", "curves.csv", "curves.png", "equivalence.csv", "plateau.csv"):
                 if (folder / name).is_file():
                     shutil.copy2(folder / name, shipped / name)
         print(f"{task}: references and tables -> {shipped}")

@@ -5,9 +5,9 @@
 evaluation point), ``curves.png``, ``final.csv`` (per setting, over seeds, on the package)
 and, for ``reach``, ``robustness.png``. On the benchmark tasks ``final.csv`` also has the
 reference policies' rows (``references.json``:
-:mod:`decentral.studies.observability.references`), the curves their lines, and
-``equivalence.csv`` the TOST verdict of every pair of settings
-(:func:`equivalence_rows`).
+:mod:`decentral.studies.observability.references`), the curves their lines,
+``equivalence.csv`` the TOST verdict of every pair of settings (:func:`equivalence_rows`)
+and ``plateau.csv`` whether each setting's curves had stopped rising (:func:`plateau_rows`).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from decentral.analysis.equivalence import GAIN_FRACTION
+from decentral.errors import ConfigError
 from decentral.studies.observability.references import FLOOR, read_references
 from decentral.studies.observability.spec import REACH_CONDITIONS, SweepTask, get_task
 from decentral.studies.observability.tables import write_rows
@@ -62,6 +63,7 @@ def aggregate(out: str | Path, task_name: str, settings: Sequence[Any]) -> dict[
     curve_rows: list[dict[str, Any]] = []
     table: list[dict[str, Any]] = []
     trained: dict[Any, list[float]] = {}
+    per_seed: dict[Any, list[tuple[np.ndarray, np.ndarray]]] = {}
     for s in settings:
         if task.name == "reach":
             curves = [_reach_curve(r) for r in summaries[s]]
@@ -70,6 +72,7 @@ def aggregate(out: str | Path, task_name: str, settings: Sequence[Any]) -> dict[
         curves = [c for c in curves if len(c[1])]
         if not curves:
             continue
+        per_seed[s] = curves
         length = min(len(c[1]) for c in curves)
         stack = np.array([c[1][:length] for c in curves])
         steps = curves[0][0][:length]
@@ -100,7 +103,10 @@ def aggregate(out: str | Path, task_name: str, settings: Sequence[Any]) -> dict[
     pairs = equivalence_rows(trained, floor) if floor else []
     if pairs:
         write_rows(folder / "equivalence.csv", pairs, list(pairs[0]))
-    return {"rows": table, "summaries": runs, "equivalence": pairs}
+    plateaus = plateau_rows(per_seed, trained, floor) if floor else []
+    if plateaus:
+        write_rows(folder / "plateau.csv", plateaus, list(plateaus[0]))
+    return {"rows": table, "summaries": runs, "equivalence": pairs, "plateau": plateaus}
 
 
 #: the columns of a benchmark task's ``final.csv``: one row per policy and setting
@@ -156,6 +162,40 @@ def equivalence_rows(
          "fraction": fraction}
         for (a, b), t in pairwise_tost(values, margin).items()
     ]  # fmt: skip
+
+
+def plateau_rows(
+    curves: dict[Any, Sequence[tuple[Sequence[float], Sequence[float]]]],
+    trained: dict[Any, Sequence[float]],
+    floor: Sequence[float],
+    fraction: float = GAIN_FRACTION,
+) -> list[dict[str, Any]]:
+    """The plateau test (:mod:`decentral.analysis.plateau`) of every setting's learning
+    curves over its last 20 % of steps, with the margin of :func:`equivalence_rows` (the same
+    share of the learning gain, fixed before looking). One row per setting with at least two
+    seeds; a setting whose window holds too few evaluations gets the verdict ``unknown``."""
+    from decentral.analysis.equivalence import gain_margin
+    from decentral.analysis.plateau import WINDOW_FRACTION, plateau_test
+
+    pooled = [x for v in trained.values() for x in v]
+    if not pooled:
+        return []
+    margin = gain_margin(pooled, float(np.mean(floor)), fraction)
+    rows = []
+    for s, seeds in curves.items():
+        if len(seeds) < 2:
+            continue
+        row: dict[str, Any] = {"setting": s, "seeds": len(seeds), "window": WINDOW_FRACTION}
+        try:
+            t = plateau_test(seeds, margin)
+        except ConfigError as exc:
+            rows.append({**row, "verdict": "unknown", "why": str(exc), "margin": margin})
+            continue
+        rows.append({**row, "window_start": t.window_start, "window_end": t.window_end,
+                     "points": t.points, "change": t.change, "tost_low": t.tost_low,
+                     "tost_high": t.tost_high, "low": t.low, "high": t.high,
+                     "margin": t.margin, "verdict": t.verdict})  # fmt: skip
+    return rows
 
 
 def _reach_curve(summary: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:

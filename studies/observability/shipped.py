@@ -4,7 +4,7 @@ point ``observability``).
 The runs ship their curves and summaries, not their policies (``docs/data/observability/
 TASK/runs``), and the benchmark tasks their reference policies' evaluations
 (``references.json``): what can be checked without training again is that the tables beside
-them (``final.csv``, ``curves.csv``, ``equivalence.csv``) are exactly what
+them (``final.csv``, ``curves.csv``, ``equivalence.csv``, ``plateau.csv``) are exactly what
 :func:`decentral.studies.observability.results.aggregate` makes of those runs today.
 """
 
@@ -40,8 +40,9 @@ def _checker(task: str) -> Callable[[int, int], list[str]]:
                 shutil.copy2(shipped / REFERENCES, folder / REFERENCES)
             aggregate(tmp, task, settings)
             names = ["final.csv", "curves.csv"]
-            if (shipped / "equivalence.csv").is_file() or (folder / "equivalence.csv").is_file():
-                names.append("equivalence.csv")
+            for name in ("equivalence.csv", "plateau.csv"):
+                if (shipped / name).is_file() or (folder / name).is_file():
+                    names.append(name)
             return [
                 f"observability/{task}/{name} is not what its runs give"
                 for name in names
