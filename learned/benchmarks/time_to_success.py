@@ -21,7 +21,7 @@ def time_to_success(family: str = "") -> dict[str, Any]:
     time excluded) and steps, per method and over all seeds; a seed that never succeeded
     within its budget counts as infinitely slow; one trained before the competence criterion
     (no ``competent_at``) is unknown, listed under ``not_measured`` and left out.
-    ``family``: an ablation (``paper-reward``)."""
+    ``family``: a named recipe (``paper-reward``, ``randomized``)."""
     from decentral.learned.algorithms.seeds import FAMILIES, shipped_summaries
 
     if family and family not in FAMILIES:
