@@ -14,18 +14,13 @@ from typing import Any
 import numpy as np
 
 from decentral.experiments.shipped import TOLERANCE, Shipped
+from decentral.learned.algorithms.recipes import RECIPES, train_command
+from decentral.learned.algorithms.splits import ALGORITHMS
 
 #: (family folder, methods) per shipped set; the family None is the main one
 FAMILIES: dict[str, tuple[str | None, tuple[str, ...]]] = {
-    "checkpoints": (None, ("sarl", "marl-global", "marl-partial")),
-    "checkpoints-paper-reward": ("paper-reward", ("sarl", "marl-global", "marl-partial")),
-    "checkpoints-randomized": ("randomized", ("sarl", "marl-global", "marl-partial")),
-}
-#: per family, how ``decentral train`` makes its seeds (after the shared budget)
-RECIPES = {
-    None: "--seeds 1-10 --out runs/seeds/tuned",
-    "paper-reward": "--seeds 1-5 --reward paper --out runs/seeds/paper",
-    "randomized": "--seeds 1-5 --randomize all --out runs/seeds/randomized",
+    "checkpoints" + (f"-{family}" if family else ""): (family, tuple(ALGORITHMS.names()))
+    for family in RECIPES
 }
 #: why a set is known not to match today's code
 STALE = {
@@ -86,8 +81,8 @@ def shipped_results() -> list[Shipped]:
             description=f"the shipped seeds of {', '.join(algos)}"
             + (f" ({family})" if family else ""),
             regenerate=(
-                f"decentral train ALGO --steps 20000000 --eval-every 2000000 {RECIPES[family]}"
-                ", then python scripts/ship_seeds.py (about 8 min per seed on one core)"
+                f"{train_command(RECIPES[family])}, then python scripts/ship_seeds.py "
+                "(about 8 min per seed on one core)"
             ),
             check=_checker(family, algos),
             stale=STALE.get(name, ""),

@@ -1,4 +1,4 @@
-"""Ship finished seed runs: copy ``RUNS/{tuned,paper,randomized}/<algo>/seed<N>/`` (those with a
+"""Ship finished seed runs: copy ``RUNS/<recipe>/<algo>/seed<N>/`` (those with a
 ``DONE`` file) into ``learned/checkpoints/[<family>/]<algo>/seed<N>.*`` and redraw each
 method's across-seeds learning-curve figure (``curves.png`` beside its seeds).
 
@@ -12,11 +12,12 @@ from pathlib import Path
 
 from decentral.learned.algorithms.curves import plot_seed_curves
 from decentral.learned.algorithms.ppo import ALGOS
+from decentral.learned.algorithms.recipes import RECIPES
 from decentral.learned.algorithms.seeds import ship_run
 from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir
 
 #: run folder -> shipped family
-FAMILIES = {"tuned": None, "paper": "paper-reward", "randomized": "randomized"}
+FAMILIES = {recipe.runs: family for family, recipe in RECIPES.items()}
 
 
 def main() -> None:

@@ -28,16 +28,18 @@ from decentral.experiments.execution import Execution
 from decentral.experiments.jobs import Report, one_line
 from decentral.experiments.store import FolderLayout, Record
 from decentral.learned.algorithms.ppo import ALGOS
+from decentral.learned.algorithms.recipes import (
+    BUDGET_OPTIONS,
+    FAMILIES,
+    RECIPES,
+    Recipe,
+    train_command,
+)
 from decentral.learned.algorithms.splits import ALGORITHMS
 from decentral.learned.policy.checkpoint import CHECKPOINT_DIR, shipped_dir, shipped_seeds
 
 #: the accepted ways of writing seeds, for error messages
 SEED_FORMS = "a seed N, a range A-B or a list such as 1,3,7 (mixable: 1-3,7)"
-#: shipped ablation families (folders under ``checkpoints/``) and what they change
-FAMILIES = {
-    "paper-reward": "the paper's exact reward, RewardConfig.paper()",
-    "randomized": "domain randomisation over every range, ModelConfig(randomize=RANDOMIZABLE)",
-}
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -250,10 +252,14 @@ def shipped_summaries(family: str | None = None) -> dict[str, list[dict[str, Any
 
 
 __all__ = [
+    "BUDGET_OPTIONS",
     "FAMILIES",
+    "RECIPES",
     "SEED_FORMS",
+    "Recipe",
     "parse_seeds",
     "ship_run",
     "shipped_summaries",
+    "train_command",
     "train_seeds",
 ]
