@@ -25,6 +25,9 @@ class Recipe:
     what: str
 
 
+#: the faults the fault-trained recipe trains under: one of each agent's, neither of them a
+#: fault the paper's protocol reports on (validation is not test)
+TRAINING_FAULTS = ("disabled_base", "locked_elbow")
 #: the budget every recipe shares (``docs/learned.md``, "The budget, and one trial per method")
 BUDGET_OPTIONS = "--steps 20000000 --eval-every 2000000"
 #: every recipe that ships seeds, by family (None: the shipped seeds behind ``sarl@N``, ...)
@@ -36,6 +39,10 @@ RECIPES: dict[str | None, Recipe] = {
                "the paper's exact reward, RewardConfig.paper()"),
         Recipe("randomized", "randomized", "--seeds 1-5 --randomize all",
                "domain randomisation over every range, ModelConfig(randomize=RANDOMIZABLE)"),
+        # faults apart from those the paper's protocol reports (disabled_arm, perturbed_start)
+        Recipe("fault-trained", "fault-trained",
+               f"--seeds 1-5 --train-under-faults {','.join(TRAINING_FAULTS)}",
+               "30 % of the episodes under " + " or ".join(TRAINING_FAULTS)),
     )
 }  # fmt: skip
 #: the named recipes (folders under ``checkpoints/``) and what they change
@@ -47,4 +54,4 @@ def train_command(recipe: Recipe) -> str:
     return f"decentral train ALGO {BUDGET_OPTIONS} {recipe.options} --out runs/seeds/{recipe.runs}"
 
 
-__all__ = ["BUDGET_OPTIONS", "FAMILIES", "RECIPES", "Recipe", "train_command"]
+__all__ = ["BUDGET_OPTIONS", "FAMILIES", "RECIPES", "TRAINING_FAULTS", "Recipe", "train_command"]

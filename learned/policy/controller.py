@@ -5,7 +5,8 @@
 * :func:`marl_global_base`, :func:`marl_partial_arm`, ... -- one agent's part, to mix with
   any other controller, e.g. ``Team([marl_partial_base(), ArmIKPI()])``;
 * :func:`sarl_paper_reward`, ... -- the reward ablation (the paper's exact reward);
-* :func:`sarl_randomized`, ... -- the domain-randomised recipe.
+* :func:`sarl_randomized`, ... -- the domain-randomised recipe;
+* :func:`sarl_fault_trained`, ... -- trained under faults the protocol does not report.
 
 Each loads a shipped seed (``run="3"``, the spec ``sarl@3``; default
 :data:`~decentral.learned.policy.checkpoint.DEFAULT_SEED`) or a ``checkpoint`` file.
@@ -288,6 +289,8 @@ def marl_partial_arm(checkpoint: str | Path | None = None, run: str | None = Non
 PAPER_REWARD = "paper-reward"
 #: the folder and name suffix of the domain-randomised recipe (``decentral train --randomize all``)
 RANDOMIZED = "randomized"
+#: the folder and name suffix of the recipe trained under faults the protocol does not report
+FAULT_TRAINED = "fault-trained"
 
 
 def _family(algo: str, family: str, what: str):
@@ -310,3 +313,8 @@ _RANDOMIZED = "trained with domain randomisation over every range of decentral.r
 sarl_randomized = _family("sarl", RANDOMIZED, _RANDOMIZED)
 marl_global_randomized = _family("marl-global", RANDOMIZED, _RANDOMIZED)
 marl_partial_randomized = _family("marl-partial", RANDOMIZED, _RANDOMIZED)
+
+_FAULTS = "trained under faults apart from the protocol's (learned.algorithms.recipes)"
+sarl_fault_trained = _family("sarl", FAULT_TRAINED, _FAULTS)
+marl_global_fault_trained = _family("marl-global", FAULT_TRAINED, _FAULTS)
+marl_partial_fault_trained = _family("marl-partial", FAULT_TRAINED, _FAULTS)

@@ -13,6 +13,7 @@ import pytest
 from decentral.api import resolve_controllers
 from decentral.control.specs import build_team, check_spec, declared_runs, split_run
 from decentral.errors import ConfigError, UnknownNameError
+from decentral.learned.algorithms.recipes import FAMILIES, TRAINING_FAULTS
 from decentral.learned.algorithms.seeds import parse_seeds, ship_run, train_seeds
 from decentral.learned.benchmarks.time_to_success import time_to_success
 from decentral.learned.model.randomization import RANDOMIZABLE
@@ -128,7 +129,7 @@ def test_star_keeps_plain_names_and_star_at_star_lists_every_seed():
         expected = [f"{algo}@{s}" for s in seeds] or [algo]
         assert [n for n in every if n.partition("@")[0] == algo] == expected
     assert "ikpi-centralized" in every
-    assert not any("paper-reward" in n for n in every)  # the ablation is named, not in "*"
+    assert not any(f in n for n in every for f in FAMILIES)  # named recipes, not in "*"
 
 
 def test_scenarios_of_the_protocol_evaluate_every_shipped_seed():
@@ -191,7 +192,8 @@ def test_time_to_success_reads_every_shipped_seed():
             assert "competent_at" not in summary
         assert method["succeeded"] == sum(t is not None for t in method["success_time_s"])
     with pytest.raises(
-        ConfigError, match="unknown family 'nope'; accepted: paper-reward, randomized"
+        ConfigError,
+        match="unknown family 'nope'; accepted: paper-reward, randomized, fault-trained",
     ):
         time_to_success("nope")
     assert CHECKPOINT_DIR.is_dir()
@@ -208,7 +210,7 @@ def test_learning_curves_across_seeds(tmp_path):
     assert plot_seed_curves("sarl", tmp_path / "none.png", family="no-such-family") is None
 
 
-@pytest.mark.parametrize("family", ["paper-reward", "randomized"])
+@pytest.mark.parametrize("family", sorted(FAMILIES))
 @pytest.mark.parametrize("algo", ALGOS)
 def test_named_recipes_ship_as_named_controllers(algo, family):
     seeds = shipped_seeds(algo, family)
@@ -222,7 +224,10 @@ def test_named_recipes_ship_as_named_controllers(algo, family):
     if family == "paper-reward":
         assert reward["posture_coef"] == 0.06 and reward["precision_coef"] == 0.0
         assert reward["progress_coef"] == 0.0 and not model.get("randomize")
-    else:
+    elif family == "randomized":
         assert set(model["randomize"]) == set(RANDOMIZABLE) and reward["progress_coef"] > 0
+    else:
+        assert [c for c, _ in model["conditions"]] == list(TRAINING_FAULTS)
+        assert not {"disabled_arm", "perturbed_start"} & set(TRAINING_FAULTS)  # not the test's
     team = build_team(f"{name}@{seeds[0]}")
     assert all(c.name.startswith(f"{name}@{seeds[0]}") for c in team.controllers)
