@@ -2,7 +2,7 @@
 ``DONE`` file) into ``learned/checkpoints/[<family>/]<algo>/seed<N>.*`` and redraw each
 method's across-seeds learning-curve figure (``curves.png`` beside its seeds).
 
-    python scripts/ship_seeds.py [RUNS] [--commit SHA] [--eval-every N]
+    python scripts/ship_seeds.py [RUNS] [--commit SHA] [--eval-every N] [--only paper,...]
 """
 
 from __future__ import annotations
@@ -25,11 +25,17 @@ def main() -> None:
     parser.add_argument("runs", nargs="?", default="runs/seeds", type=Path)
     parser.add_argument("--commit", help="the git commit the runs were trained at")
     parser.add_argument("--eval-every", type=int, help="their evaluation interval, if unrecorded")
+    parser.add_argument("--only", help="recipes' run folders to ship, e.g. paper,randomized")
     args = parser.parse_args()
+    only = set(args.only.split(",")) if args.only else set(FAMILIES)
+    if only - set(FAMILIES):
+        parser.error(f"--only {args.only}: accepted: {', '.join(FAMILIES)}")
     extra = {"trained_at_commit": args.commit, "source": str(args.runs)} if args.commit else {}
     defaults = {"eval_every": args.eval_every} if args.eval_every else {}
     new: set[tuple[str, str | None]] = set()
     for folder, family in FAMILIES.items():
+        if folder not in only:
+            continue
         for algo in ALGOS:
             for run in sorted((args.runs / folder / algo).glob("seed*")):
                 seed = run.name.removeprefix("seed")
