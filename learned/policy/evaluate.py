@@ -53,6 +53,7 @@ def evaluate(
     targets: dict[str, np.ndarray] | None = None,
     duration: float = VALIDATION_DURATION,
     seed: int = 0,
+    simulator: str = "kinematic",
 ) -> dict[str, Any]:
     """Final distances per target for one team under one condition.
 
@@ -62,6 +63,8 @@ def evaluate(
         targets: ``{label: xyz}``; default: :func:`validation_set`.
         duration: episode length [s].
         seed: every episode's seed.
+        simulator: the MuJoCo world (``"kinematic"``, the training evaluations', or
+            ``"wheeled"``).
 
     Returns:
         ``final_distance`` and ``gap_to_optimum`` per target (inf for a failed episode),
@@ -75,7 +78,8 @@ def evaluate(
     finals: dict[str, float] = {}
     gaps: dict[str, float] = {}
     for name, xyz in targets.items():
-        result = run_episode(team, xyz, condition, seed=seed, duration=duration)
+        result = run_episode(team, xyz, condition, seed=seed, duration=duration,
+                             simulator=simulator)  # fmt: skip
         failed = result.status == "failed"
         finals[name] = float("inf") if failed else float(result.metrics["final_distance"])
         gaps[name] = float("inf") if failed else float(result.metrics["gap_to_optimum"])
@@ -84,6 +88,7 @@ def evaluate(
     rate = float(np.mean(values <= DEFAULT_SUCCESS_TOL))
     return {
         "condition": condition,
+        **({"simulator": simulator} if simulator != "kinematic" else {}),
         "final_distance": finals,
         "gap_to_optimum": gaps,
         "median_final_distance": median,
