@@ -7,6 +7,7 @@ import json
 import pytest
 from cli_helpers import run_cli as _cli
 
+from decentral.errors import ConfigError
 from decentral.learned.benchmarks import learning, policy_speed
 
 
@@ -55,3 +56,36 @@ def test_bench_train_quick_prints_each_method_with_its_shares_and_the_load(monke
     assert "RECIPE CHANGE" in out  # --num-envs changes the recipe and says so
     code, _, err = _cli(monkeypatch, capsys, "bench", "train", "--algos", "dqn")
     assert code == 2 and "accepted: sarl" in err
+
+
+def test_transfer_judges_every_shipped_seed_on_the_validation_set_and_keeps_them(
+    monkeypatch, tmp_path
+):
+    from decentral.learned.benchmarks import transfer as bench
+    from decentral.learned.policy import evaluate as evaluation
+    from decentral.learned.policy.checkpoint import shipped_seeds
+
+    calls = []
+
+    def fake(controllers, condition="nominal", targets=None, simulator="kinematic", **_):
+        calls.append(simulator)
+        assert targets is None and condition == "nominal"  # the validation set, nominal
+        return {"success_rate": 0.8 if simulator == "wheeled" else 1.0, "final_distance": {}}
+
+    monkeypatch.setattr(evaluation, "evaluate", fake)
+    out = tmp_path / "transfer.json"
+    figures = bench.transfer(worlds="wheeled", workers=1, out=str(out))
+    seeds = {a: shipped_seeds(a) for a in ("sarl", "marl-global", "marl-partial")}
+    assert len(calls) == sum(map(len, seeds.values())) and set(calls) == {"wheeled"}
+    for algo, shipped in seeds.items():
+        wheeled = figures["methods"][algo]["wheeled"]
+        assert wheeled["success_per_seed"] == [0.8] * len(shipped)
+        assert wheeled["competent"] == 0 and abs(wheeled["mean"] - 0.8) < 1e-12
+    calls.clear()
+    assert bench.transfer(worlds="wheeled", workers=1, out=str(out)) == figures
+    assert calls == []  # every evaluation was kept
+    for kwargs, message in (({"worlds": "mars"}, "accepted: a comma-separated list"),
+                            ({"family": "nope"}, "unknown family 'nope'"),
+                            ({"workers": 0}, "--workers must be >= 1")):  # fmt: skip
+        with pytest.raises(ConfigError, match=message):
+            bench.transfer(out=str(out), **kwargs)
