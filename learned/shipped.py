@@ -22,13 +22,8 @@ FAMILIES: dict[str, tuple[str | None, tuple[str, ...]]] = {
     "checkpoints" + (f"-{family}" if family else ""): (family, tuple(ALGORITHMS.names()))
     for family in RECIPES
 }
-#: why a set is known not to match today's code
-STALE = {
-    "checkpoints-paper-reward": (
-        "trained before the physical limits (joint accelerations, wheel budget, actuator "
-        "lag) entered the simulator; retraining is the learned-baselines issue's work"
-    ),
-}
+#: why a set is known not to match today's code (none today)
+STALE: dict[str, str] = {}
 
 
 def _controller_name(algo: str, family: str | None) -> str:

@@ -119,6 +119,9 @@ _CLASSICAL = (
     "mpc-centralized", "mpc-decentralized", "mpc-fdi",
 )  # fmt: skip
 _LEARNED = ("sarl@*", "marl-global@*", "marl-partial@*")
+#: the same methods trained otherwise: named recipes, not in "*" (``learned/checkpoints/<family>``)
+_RANDOMIZED = tuple(f"{m}-randomized@*" for m in ("sarl", "marl-global", "marl-partial"))
+_PAPER_REWARD = tuple(f"{m}-paper-reward@*" for m in ("sarl", "marl-global", "marl-partial"))
 
 
 def _world(dynamics: str) -> tuple[Sweep, ...]:
@@ -127,6 +130,7 @@ def _world(dynamics: str) -> tuple[Sweep, ...]:
         Sweep(f"{dynamics}-ikpi", "paper", _CLASSICAL[:3], dynamics),
         Sweep(f"{dynamics}-mpc", "paper", _CLASSICAL[3:], dynamics, repetitions=3),
         Sweep(f"{dynamics}-learned", "paper", _LEARNED, dynamics),
+        Sweep(f"{dynamics}-learned-randomized", "paper", _RANDOMIZED, dynamics),
     )
 
 
@@ -160,6 +164,11 @@ TABLES: dict[str, SweepTable] = {
             "sim_to_sim",
             "the paper's protocol on the kinematic and the wheeled world",
             (("kinematic", _world("kinematic")), ("wheeled", _world("wheeled"))),
+        ),
+        SweepTable(
+            "reward_ablation",
+            "the learned methods trained with the paper's exact reward, the paper's protocol",
+            (("", (Sweep("paper-reward", "paper", _PAPER_REWARD),)),),
         ),
     )
 }

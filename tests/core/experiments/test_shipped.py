@@ -99,10 +99,22 @@ def _decentral(*args: str):
     return subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=300)
 
 
-def test_the_command_reports_a_declared_stale_result_without_failing():
-    done = _decentral("bench", "regenerate", "--check", "--only", "checkpoints-paper-reward")
-    assert done.returncode == 0, done.stderr
-    assert "checkpoints-paper-reward: STALE (" in done.stdout and "known: trained" in done.stdout
+def test_the_command_reports_a_declared_stale_result_without_failing(monkeypatch, capsys):
+    from cli_helpers import run_cli
+
+    def result(name: str, stale: str) -> shipped.Shipped:
+        return shipped.Shipped(name, "a test result", "make it again",
+                               check=lambda sample, seed: ["x moved"], stale=stale)  # fmt: skip
+
+    plugins = {"known-old": result("known-old", "trained before the limits"),
+               "broken": result("broken", "")}  # fmt: skip
+    monkeypatch.setattr(shipped, "plugin_results", lambda: plugins)
+    code, out, _ = run_cli(monkeypatch, capsys, "bench", "regenerate", "--check", "--only",
+                           "known-old")  # fmt: skip
+    assert code == 0 and "known-old: STALE (x moved); known: trained before the limits" in out
+    code, out, _ = run_cli(monkeypatch, capsys, "bench", "regenerate", "--check", "--only",
+                           "broken")  # fmt: skip
+    assert code != 0 and "broken: STALE (x moved)" in out
 
 
 def test_the_command_refuses_a_misspelled_name_before_any_work():
