@@ -91,15 +91,42 @@ def tost(
         raise ConfigError(f"TOST needs at least 2 seeds a side; got {len(xa)} and {len(ya)}")
     if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(ya))):
         raise ConfigError("TOST needs finite per-seed values; a seed without one is unknown")
+    _check(margin, alpha)
+    return _judged(*_welch(xa, ya), margin, alpha)
+
+
+def tost_one_sample(values: Sequence[float], margin: float, alpha: float = ALPHA) -> Equivalence:
+    """Test whether the mean of ``values`` (one per seed) lies within ``margin`` of zero: the
+    one-sample form of :func:`tost` (Student's interval, ``n - 1`` degrees of freedom).
+
+    Raises:
+        ConfigError: fewer than 2 values, one not finite, a margin that is not positive or
+            an alpha outside (0, 0.5).
+    """
+    xa = np.asarray(values, float)
+    if len(xa) < 2:
+        raise ConfigError(f"a one-sample TOST needs at least 2 seeds; got {len(xa)}")
+    if not np.all(np.isfinite(xa)):
+        raise ConfigError("TOST needs finite per-seed values; a seed without one is unknown")
+    _check(margin, alpha)
+    return _judged(float(xa.mean()), float(xa.std(ddof=1)) / math.sqrt(len(xa)), len(xa) - 1,
+                   margin, alpha)  # fmt: skip
+
+
+def _check(margin: float, alpha: float) -> None:
     if not (margin > 0 and math.isfinite(margin)):
         raise ConfigError(f"the equivalence margin must be a positive number; got {margin}")
     if not 0 < alpha < 0.5:
         raise ConfigError(f"alpha must be in (0, 0.5); got {alpha}")
-    diff, se, df = _welch(xa, ya)
+
+
+def _judged(diff: float, se: float, df: float, margin: float, alpha: float) -> Equivalence:
+    """The verdict on a difference ``diff`` with standard error ``se`` and ``df`` degrees of
+    freedom (the module docstring)."""
     t1 = scipy.stats.t.ppf(1 - alpha, df) if se else 0.0
     t2 = scipy.stats.t.ppf(1 - alpha / 2, df) if se else 0.0
-    tost_low, tost_high = diff - t1 * se, diff + t1 * se
-    low, high = diff - t2 * se, diff + t2 * se
+    tost_low, tost_high = float(diff - t1 * se), float(diff + t1 * se)
+    low, high = float(diff - t2 * se), float(diff + t2 * se)
     if -margin < tost_low and tost_high < margin:
         verdict = EQUIVALENT
     elif low > 0 or high < 0:
@@ -147,4 +174,5 @@ __all__ = [
     "gain_margin",
     "pairwise_tost",
     "tost",
+    "tost_one_sample",
 ]

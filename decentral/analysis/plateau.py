@@ -5,7 +5,8 @@ setting can learn, only about how fast it learns. The test reads each seed's cur
 last ``fraction`` of its budget (the evaluation points at or after ``(1 - fraction)`` of the
 last step) and turns it into one number: the change over that window that the least-squares
 line through those points predicts (slope times window length). Across seeds, those changes
-go through a one-sample TOST (:mod:`decentral.analysis.equivalence`) against zero:
+go through a one-sample TOST against zero
+(:func:`~decentral.analysis.equivalence.tost_one_sample`):
 
 * ``"plateau"`` -- the ``1 - 2 alpha`` interval of the mean change lies inside
   ``[-margin, margin]``: whatever change is left is smaller than the margin;
@@ -25,9 +26,14 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.stats
 
-from decentral.analysis.equivalence import ALPHA
+from decentral.analysis.equivalence import (
+    ALPHA,
+    DIFFERENT,
+    EQUIVALENT,
+    Equivalence,
+    tost_one_sample,
+)
 from decentral.errors import ConfigError
 
 PLATEAU, RISING, FALLING, INCONCLUSIVE = "plateau", "rising", "falling", "inconclusive"
@@ -37,7 +43,7 @@ WINDOW_FRACTION = 0.2
 
 @dataclasses.dataclass(frozen=True)
 class Plateau:
-    """One setting's test: the mean change over the window, its intervals, the verdict."""
+    """One setting's test: the window, the TOST of the seeds' changes over it, the verdict."""
 
     seeds: int
     #: the window [steps]: from ``(1 - fraction)`` of the last step to the last step
@@ -45,13 +51,8 @@ class Plateau:
     window_end: float
     #: evaluation points per seed in the window (the fewest of any seed)
     points: int
-    change: float
-    #: the 1 - 2 alpha interval (TOST's) and the two-sided 1 - alpha one
-    tost_low: float
-    tost_high: float
-    low: float
-    high: float
-    margin: float
+    #: the one-sample TOST of the changes against zero (its ``difference`` is the mean change)
+    test: Equivalence
     verdict: str
 
 
@@ -113,25 +114,17 @@ def plateau_test(
     if not (margin > 0 and math.isfinite(margin)):
         raise ConfigError(f"the plateau margin must be a positive number; got {margin}")
     found = [window_change(s, v, fraction) for s, v in curves]
-    changes = np.array([f[0] for f in found])
-    mean, n = float(changes.mean()), len(changes)
-    se = float(changes.std(ddof=1)) / math.sqrt(n)
-    t1 = scipy.stats.t.ppf(1 - alpha, n - 1) if se else 0.0
-    t2 = scipy.stats.t.ppf(1 - alpha / 2, n - 1) if se else 0.0
-    tost_low, tost_high = float(mean - t1 * se), float(mean + t1 * se)
-    low, high = float(mean - t2 * se), float(mean + t2 * se)
-    if -margin < tost_low and tost_high < margin:
+    test = tost_one_sample([f[0] for f in found], margin, alpha)
+    if test.verdict == EQUIVALENT:
         verdict = PLATEAU
-    elif low > 0:
-        verdict = RISING
-    elif high < 0:
-        verdict = FALLING
+    elif test.verdict == DIFFERENT:
+        verdict = RISING if test.low > 0 else FALLING
     else:
         verdict = INCONCLUSIVE
     return Plateau(
-        seeds=n, window_start=min(f[2] for f in found), window_end=max(f[3] for f in found),
-        points=min(f[1] for f in found), change=mean, tost_low=tost_low, tost_high=tost_high,
-        low=low, high=high, margin=float(margin), verdict=verdict,
+        seeds=len(found), window_start=min(f[2] for f in found),
+        window_end=max(f[3] for f in found), points=min(f[1] for f in found), test=test,
+        verdict=verdict,
     )  # fmt: skip
 
 

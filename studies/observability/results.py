@@ -191,10 +191,11 @@ def plateau_rows(
         except ConfigError as exc:
             rows.append({**row, "verdict": "unknown", "why": str(exc), "margin": margin})
             continue
+        e = t.test
         rows.append({**row, "window_start": t.window_start, "window_end": t.window_end,
-                     "points": t.points, "change": t.change, "tost_low": t.tost_low,
-                     "tost_high": t.tost_high, "low": t.low, "high": t.high,
-                     "margin": t.margin, "verdict": t.verdict})  # fmt: skip
+                     "points": t.points, "change": e.difference, "tost_low": e.tost_low,
+                     "tost_high": e.tost_high, "low": e.low, "high": e.high,
+                     "margin": e.margin, "verdict": t.verdict})  # fmt: skip
     return rows
 
 

@@ -57,3 +57,14 @@ def test_the_gain_margin_and_every_pair():
 def test_bad_input_is_one_line(x, y, margin, message):
     with pytest.raises(ConfigError, match=message):
         eq.tost(x, y, margin)
+
+
+def test_the_one_sample_form_tests_a_mean_against_zero():
+    near_zero = eq.tost_one_sample([0.1, -0.1, 0.05, -0.02], margin=1.0)
+    assert near_zero.verdict == eq.EQUIVALENT and near_zero.difference == pytest.approx(0.0075)
+    assert eq.tost_one_sample([5.0, 5.2, 4.9, 5.1], margin=1.0).verdict == eq.DIFFERENT
+    assert eq.tost_one_sample([3.0, -2.0, 1.0], margin=1.0).verdict == eq.INCONCLUSIVE
+    with pytest.raises(ConfigError, match="at least 2 seeds"):
+        eq.tost_one_sample([1.0], margin=1.0)
+    with pytest.raises(ConfigError, match="positive number"):
+        eq.tost_one_sample([1.0, 2.0], margin=-1.0)

@@ -35,7 +35,8 @@ def test_the_change_is_the_fitted_slope_over_the_window():
 def test_flat_curves_are_a_plateau_and_rising_ones_are_not():
     assert plateau_test(_curves(0.0, 0.05), margin=1.0).verdict == PLATEAU
     rising = plateau_test(_curves(5e-5, 0.05), margin=1.0)  # 4 per window, margin 1
-    assert rising.verdict == RISING and rising.low > 0 and rising.change == pytest.approx(4, 0.1)
+    assert rising.verdict == RISING and rising.test.low > 0
+    assert rising.test.difference == pytest.approx(4, 0.1)
     assert plateau_test(_curves(-5e-5, 0.05), margin=1.0).verdict == FALLING
     # a small rise inside the margin still counts as a plateau (TOST, not "p > 0.05")
     assert plateau_test(_curves(2e-6, 0.01), margin=1.0).verdict == PLATEAU
